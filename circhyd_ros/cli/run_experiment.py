@@ -1,0 +1,143 @@
+"""``run_experiment``: one closed-loop run of the actuator, its metrics printed and saved.
+
+    run_experiment --controller afsmc --payload-kg 10 --duration 40 --output runs/case2
+
+``--engine core`` runs the pure-core simulation; ``--engine ros`` runs the plant, filter and
+controller nodes in one process (lock-step by default, ``--realtime`` for wall clock).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from circhyd_ros.core.closed_loop import SimulationResult, simulate
+from circhyd_ros.core.config_files import experiment_from_files
+from circhyd_ros.core.controllers import CONTROLLERS
+from circhyd_ros.core.params import ParameterError
+
+TABLE_ROWS = (
+    ("max_abs_error_deg", "max |e|", "deg"),
+    ("rms_error_deg", "RMS e", "deg"),
+    ("iae_deg_s", "IAE", "deg*s"),
+    ("rms_u_v", "RMS u", "V"),
+    ("max_abs_u_v", "max |u|", "V"),
+    ("saturation_fraction", "saturated", "fraction"),
+    ("chattering_v_per_step", "chattering", "V/step"),
+)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="run_experiment", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
+                        help="control law (default: the params file's, else afsmc)")
+    parser.add_argument("--payload-kg", type=float, default=None, help="payload mass (Case 2: 10)")
+    parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds")
+    parser.add_argument("--params-file", action="append", default=[], metavar="YAML",
+                        help="ROS parameter file (repeatable, later files win), e.g. config/paper_gains.yaml")
+    parser.add_argument("--output", type=Path, default=None, metavar="DIR",
+                        help="write metrics.json (and the time series) here")
+    parser.add_argument("--seed", type=int, default=None, help="sensor noise seed")
+    parser.add_argument("--engine", choices=("core", "ros"), default="core",
+                        help="pure-core simulation or the ROS graph in one process")
+    parser.add_argument("--realtime", action="store_true", help="ROS engine: wall-clock 1 kHz, not lock-step")
+    parser.add_argument("--plant-model", choices=("nonlinear", "reduced"), default="nonlinear",
+                        help="nonlinear plant (1)-(8) or the reduced model (9)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        parser.error("--duration must be a positive number of seconds")
+    if args.payload_kg is not None and not (math.isfinite(args.payload_kg) and args.payload_kg >= 0):
+        parser.error("--payload-kg must be a non-negative number")
+    if args.realtime and args.engine != "ros":
+        parser.error("--realtime needs --engine ros")
+    return args
+
+
+class Progress:
+    """A line every ~10 % with the simulated time and an ETA, on stderr."""
+
+    def __init__(self, label: str, enabled: bool = True):
+        self.label, self.enabled = label, enabled
+        self.start = time.perf_counter()
+        self.next_mark = 0.1
+
+    def __call__(self, fraction: float) -> None:
+        if not self.enabled or fraction + 1e-9 < self.next_mark:
+            return
+        self.next_mark = math.floor(fraction * 10 + 1e-9) / 10 + 0.1
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed * (1.0 - fraction) / max(fraction, 1e-9)
+        print(f"[{self.label}] {fraction * 100:5.1f} %  elapsed {elapsed:5.1f} s  eta {eta:5.1f} s",
+              file=sys.stderr, flush=True)
+
+
+def format_table(metrics: dict) -> str:
+    """The metrics as an aligned text table."""
+    head = (f"controller {metrics['controller']}, payload {metrics['payload_kg']:g} kg, "
+            f"{metrics['duration_s']:g} s, metrics over t >= {metrics['window_start_s']:g} s")
+    lines = [head, "-" * len(head)]
+    for key, label, unit in TABLE_ROWS:
+        lines.append(f"{label:<12} {metrics[key]:>12.5g}  {unit}")
+    phi = ", ".join(f"{v:.4g}" for v in metrics["phi_hat_final"])
+    lines.append(f"{'phi_hat end':<12} [{phi}]")
+    return "\n".join(lines)
+
+
+def write_outputs(result: SimulationResult, directory: Path) -> list[Path]:
+    """metrics.json and timeseries.npz in ``directory`` (created)."""
+    import numpy as np
+
+    directory.mkdir(parents=True, exist_ok=True)
+    metrics_path = directory / "metrics.json"
+    metrics_path.write_text(json.dumps(result.metrics, indent=2, sort_keys=True) + "\n")
+    series_path = directory / "timeseries.npz"
+    np.savez_compressed(series_path, **result.series)
+    return [metrics_path, series_path]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        config = experiment_from_files(args.params_file, duration=args.duration, law=args.controller,
+                                       payload_kg=args.payload_kg, seed=args.seed,
+                                       plant_model=args.plant_model)
+    except (ParameterError, ValueError) as exc:
+        print(f"run_experiment: {exc}", file=sys.stderr)
+        return 2
+    label = f"{config.law} {args.engine}"
+    progress = Progress(label, enabled=not args.quiet)
+    started = time.perf_counter()
+    try:
+        if args.engine == "core":
+            result = simulate(config, progress=progress)
+        else:
+            from circhyd_ros.ros.graph import run_graph
+            result = run_graph(config, realtime=args.realtime, progress=progress)
+    except KeyboardInterrupt:
+        print("run_experiment: interrupted", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - started
+    result.metrics["engine"] = args.engine + (" realtime" if args.realtime else "")
+    result.metrics["wall_time_s"] = wall
+    print(format_table(result.metrics))
+    print(f"({config.samples} samples in {wall:.1f} s wall time, {config.duration / wall:.1f}x real time)")
+    if args.output is not None:
+        try:
+            for path in write_outputs(result, args.output):
+                print(f"wrote {path}")
+        except OSError as exc:
+            print(f"run_experiment: cannot write to {args.output}: {exc}", file=sys.stderr)
+            return 1
+    if not result.metrics["finite"]:
+        print("run_experiment: the run diverged (non-finite values)", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,133 @@
+"""Deterministic closed loop at the sample rate: plant, sensor, filter, controller (Sec. IV setup).
+
+At each sample t_k the sensor reads the true angle, the filter gives x1, x2, x3, the controller
+computes u_k, and u_k acts on the valve from t_k + computation_delay (a sub-step boundary)
+until the next command: the same timing the ROS graph has in lock-step.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .controllers import CONTROLLERS, Controller, make_controller
+from .differentiators import make_differentiator
+from .metrics import tracking_metrics
+from .params import (FilterParameters, ParameterGroup, PlantParameters, ReferenceParameters,
+                     SensorParameters, TimingParameters)
+from .plant import NonlinearPlant, ReducedPlant
+from .reference import trajectory_from_params
+from .sensor import AngleSensor
+
+
+def default_controller_parameters() -> dict[str, ParameterGroup]:
+    """Tuned defaults of every law."""
+    return {law: cls.parameter_class() for law, cls in CONTROLLERS.items()}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Everything that defines one closed-loop run."""
+
+    law: str = "afsmc"
+    duration: float = 40.0
+    plant: PlantParameters = field(default_factory=PlantParameters)
+    timing: TimingParameters = field(default_factory=TimingParameters)
+    sensor: SensorParameters = field(default_factory=SensorParameters)
+    filter: FilterParameters = field(default_factory=FilterParameters)
+    reference: ReferenceParameters = field(default_factory=ReferenceParameters)
+    controllers: dict = field(default_factory=default_controller_parameters)
+    plant_model: str = "nonlinear"   # or "reduced": the model (9)
+
+    def __post_init__(self):
+        if self.law not in CONTROLLERS:
+            raise ValueError(f"unknown controller law {self.law!r}; choose one of {', '.join(CONTROLLERS)}")
+        if not (math.isfinite(self.duration) and self.duration > 0.0):
+            raise ValueError(f"duration must be a positive number of seconds (got {self.duration!r})")
+        if self.plant_model not in ("nonlinear", "reduced"):
+            raise ValueError(f"plant_model must be 'nonlinear' or 'reduced' (got {self.plant_model!r})")
+
+    @property
+    def controller_params(self) -> ParameterGroup:
+        return self.controllers.get(self.law) or CONTROLLERS[self.law].parameter_class()
+
+    @property
+    def samples(self) -> int:
+        return int(round(self.duration / self.timing.sample_period))
+
+
+SERIES = ("time", "reference", "reference_velocity", "angle", "velocity", "acceleration", "measured_angle",
+          "x1", "x2", "x3", "command", "unsaturated", "sliding_surface", "sliding_surface_rate",
+          "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain", "equivalent", "approaching",
+          "pressure_1", "pressure_2", "load_torque")
+
+
+@dataclass
+class SimulationResult:
+    """Time series (numpy arrays named as :data:`SERIES`) and the run's metrics."""
+
+    config: ExperimentConfig
+    series: dict[str, np.ndarray]
+    metrics: dict
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.series[name]
+
+
+def build_plant(config: ExperimentConfig):
+    if config.plant_model == "reduced":
+        return ReducedPlant(config.plant, config.timing)
+    return NonlinearPlant(config.plant, config.timing)
+
+
+def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None = None,
+             controller: Controller | None = None) -> SimulationResult:
+    """Run ``config`` to the end; ``progress(fraction)`` is called about every simulated second."""
+    T = config.timing.sample_period
+    plant = build_plant(config)
+    sensor = AngleSensor(config.sensor)
+    estimator = make_differentiator(T, config.filter)
+    trajectory = trajectory_from_params(config.reference)
+    if controller is None:
+        controller = make_controller(config.law, config.controller_params, T, config.plant.valve_limit)
+    n = config.samples
+    rows = {name: [0.0] * n for name in SERIES}
+    nonlinear = isinstance(plant, NonlinearPlant)
+    truth = plant.state() if nonlinear else None
+    every = max(1, int(round(1.0 / T)))
+    for k in range(n):
+        t = k * T
+        if nonlinear:
+            angle, velocity, accel = truth.angle, truth.velocity, truth.acceleration
+        else:
+            angle, velocity, accel = plant.states
+        y = sensor.read(angle)
+        est = estimator.update(y)
+        ref = trajectory.sample(t)
+        out = controller.update(est, ref)
+        r = (t, ref.angle, ref.velocity, angle, velocity, accel, y, est.angle, est.velocity, est.acceleration,
+             out.command, out.unsaturated, out.sliding_surface, out.sliding_surface_rate,
+             out.phi_hat[0], out.phi_hat[1], out.phi_hat[2], out.proportional_gain, out.equivalent,
+             out.approaching, truth.pressure_1 if truth else math.nan, truth.pressure_2 if truth else math.nan,
+             truth.load_torque if truth else math.nan)
+        for name, value in zip(SERIES, r):
+            rows[name][k] = value
+        if nonlinear:
+            truth = plant.step(out.command)
+        else:
+            plant.step(out.command)
+        if progress is not None and (k + 1) % every == 0:
+            progress((k + 1) / n)
+    series = {name: np.asarray(v) for name, v in rows.items()}
+    metrics = tracking_metrics(series["time"], series["reference"], series["angle"], series["command"],
+                               config.plant.valve_limit)
+    metrics.update({
+        "controller": config.law,
+        "payload_kg": config.plant.payload_mass_kg,
+        "duration_s": config.duration,
+        "phi_hat_final": [float(series[f"phi_hat_{i}"][-1]) for i in (1, 2, 3)],
+        "k_fs_final": float(series["proportional_gain"][-1]),
+    })
+    return SimulationResult(config, series, metrics)

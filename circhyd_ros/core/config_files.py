@@ -1,0 +1,173 @@
+"""ROS-style parameter YAML files (``node: ros__parameters: ...``) read without rclpy.
+
+The same files load into the ROS nodes (``--ros-args --params-file``) and into the pure-core
+engine of ``run_experiment``.  Keys may name a node (``controller``, ``/left_hip/controller``)
+or all nodes (``/**``); nested mappings are flattened with dots as rcl does.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import re
+
+import yaml
+
+from .params import NODE_PARAMETER_GROUPS, ParameterError, ParameterGroup
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML 1.1 safe loading, but ``1e-12`` is a float, as rcl's parameter parser reads it."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{"a": {"b": 1}} -> {"a.b": 1}."""
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Flattened ``ros__parameters`` per node key of a parameter file.
+
+    Raises ParameterError with the file name for unreadable YAML or a wrong layout.
+    """
+    path = Path(path)
+    try:
+        data = yaml.load(path.read_text(), Loader=_Loader)
+    except FileNotFoundError:
+        raise ParameterError(f"parameter file {path} does not exist") from None
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError(f"parameter file {path} is not readable YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"parameter file {path}: top level must map node names to ros__parameters")
+    out = {}
+    for node, body in data.items():
+        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+            raise ParameterError(f"parameter file {path}: entry {node!r} needs a 'ros__parameters' mapping")
+        params = body["ros__parameters"]
+        out[str(node)] = flatten(params) if isinstance(params, Mapping) else {}
+    return out
+
+
+def node_values(files: Mapping[str, Mapping[str, Any]], node: str) -> dict[str, Any]:
+    """The values a node named ``node`` gets: wildcard entries first, then its own."""
+    merged: dict[str, Any] = {}
+    for key in ("/**", "**"):
+        merged.update(files.get(key, {}))
+    for key, values in files.items():
+        if key.lstrip("/").split("/")[-1] == node and key not in ("/**", "**"):
+            merged.update(values)
+    return merged
+
+
+def split_groups(node: str, values: Mapping[str, Any], *, strict: bool = True,
+                 groups: Mapping[str, type[ParameterGroup]] | None = None) -> dict[str, dict[str, Any]]:
+    """Sort flat ``prefix.name`` values into the node's parameter groups.
+
+    With ``strict``, a name that belongs to no group is an error (a typo must not pass silently);
+    names ROS itself owns (use_sim_time, qos_overrides.*) are always allowed.
+    """
+    groups = NODE_PARAMETER_GROUPS[node] if groups is None else groups
+    out: dict[str, dict[str, Any]] = {prefix: {} for prefix in groups}
+    unknown = []
+    for name, value in values.items():
+        prefix, _, field = name.rpartition(".")
+        if prefix in groups and field in {s.name for s in groups[prefix].specs()}:
+            out[prefix][field] = value
+        elif name == "use_sim_time" or name.startswith("qos_overrides."):
+            continue
+        else:
+            unknown.append(name)
+    if unknown and strict:
+        raise ParameterError(f"unknown parameter(s) for node {node}: {', '.join(sorted(unknown))}")
+    return out
+
+
+def load_groups(paths: list[str | Path], node: str) -> dict[str, ParameterGroup]:
+    """Validated parameter groups of ``node`` from parameter files (defaults where unset)."""
+    files: dict[str, dict[str, Any]] = {}
+    for path in paths:
+        for key, values in read_parameter_file(path).items():
+            files.setdefault(key, {}).update(values)
+    values = node_values(files, node)
+    result = {}
+    for prefix, changes in split_groups(node, values).items():
+        cls = NODE_PARAMETER_GROUPS[node][prefix]
+        try:
+            result[prefix] = cls().updated(changes)
+        except ParameterError as exc:
+            where = f"{prefix}." if prefix else ""
+            raise ParameterError(f"node {node}, {where}*: {exc}") from None
+    return result
+
+
+def experiment_from_files(paths: list[str | Path], *, duration: float = 40.0, law: str | None = None,
+                          payload_kg: float | None = None, seed: int | None = None,
+                          plant_model: str = "nonlinear"):
+    """An ExperimentConfig from parameter files plus the command line's overrides."""
+    from .closed_loop import ExperimentConfig  # local: closed_loop imports the whole core
+
+    plant_groups = load_groups(paths, "plant_sim")
+    filter_groups = load_groups(paths, "angle_filter")
+    controller_groups = load_groups(paths, "controller")
+    timings = {n: g["timing"] for n, g in (("plant_sim", plant_groups), ("angle_filter", filter_groups),
+                                           ("controller", controller_groups))}
+    if len({t for t in timings.values()}) != 1:
+        raise ParameterError("timing.* must be equal for plant_sim, angle_filter and controller "
+                             "(set it under /** in the parameter file)")
+    plant = plant_groups["plant"]
+    if payload_kg is not None:
+        plant = plant.updated({"payload_mass_kg": float(payload_kg)})
+    sensor = plant_groups["sensor"]
+    if seed is not None:
+        sensor = sensor.updated({"seed": int(seed)})
+    controllers = {k: v for k, v in controller_groups.items() if k not in ("", "timing", "reference")}
+    return ExperimentConfig(
+        law=law or controller_groups[""].law, duration=duration, plant=plant, timing=timings["plant_sim"],
+        sensor=sensor, filter=filter_groups["filter"], reference=controller_groups["reference"],
+        controllers=controllers, plant_model=plant_model)
+
+
+def _yaml_scalar(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        mantissa, e, exponent = repr(value).partition("e")
+        if "." not in mantissa and "inf" not in mantissa and "nan" not in mantissa:
+            mantissa += ".0"
+        return mantissa + e + exponent
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_yaml_scalar(v) for v in value) + "]"
+    if isinstance(value, str):
+        return yaml.safe_dump(value, default_style=None).strip().removesuffix("...").strip()
+    return str(value)
+
+
+def defaults_document(header: str = "") -> str:
+    """A parameter file holding every node's defaults, each line commented with its description."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    for node, groups in NODE_PARAMETER_GROUPS.items():
+        lines += [f"{node}:", "  ros__parameters:"]
+        for prefix, cls in groups.items():
+            indent = "    "
+            if prefix:
+                lines.append(f"    {prefix}:")
+                indent = "      "
+            for spec in cls.specs():
+                unit = f" [{spec.unit}]" if spec.unit else ""
+                lines.append(f"{indent}{spec.name}: {_yaml_scalar(spec.default)}  # {spec.description}{unit}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,51 @@
+"""Tracking and effort figures of a run, as the paper reports them (Sec. IV) and a bit more."""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+DEG_PER_RAD = 180.0 / math.pi
+
+
+def evaluation_start(duration: float) -> float:
+    """Start of the evaluation window: 20 s (the paper's "after 20 seconds"), or half of a shorter run."""
+    return 20.0 if duration >= 40.0 else 0.5 * duration
+
+
+def tracking_metrics(time: Sequence[float], reference: Sequence[float], angle: Sequence[float],
+                     command: Sequence[float], valve_limit: float,
+                     window_start: float | None = None) -> dict[str, float]:
+    """Error and effort over t >= ``window_start`` (default :func:`evaluation_start`).
+
+    Error is e = theta_d - theta with theta the true joint angle.  ``saturation_fraction`` counts
+    samples whose command sits at the valve limit; ``chattering_v_per_step`` is mean |u_k - u_(k-1)|.
+    """
+    t = np.asarray(time, dtype=float)
+    if t.size == 0:
+        raise ValueError("no samples to evaluate")
+    e = np.asarray(reference, dtype=float) - np.asarray(angle, dtype=float)
+    u = np.asarray(command, dtype=float)
+    if not (e.shape == u.shape == t.shape):
+        raise ValueError("time, reference, angle and command must have equal length")
+    duration = float(t[-1] - t[0]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
+    start = evaluation_start(duration) + t[0] if window_start is None else window_start
+    mask = t >= start - 1e-9
+    if not mask.any():
+        raise ValueError(f"no samples after t = {start} s")
+    ew, uw, tw = e[mask], u[mask], t[mask]
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    finite = bool(np.all(np.isfinite(ew)) and np.all(np.isfinite(uw)))
+    return {
+        "window_start_s": float(start),
+        "max_abs_error_deg": float(np.max(np.abs(ew)) * DEG_PER_RAD),
+        "rms_error_deg": float(np.sqrt(np.mean(ew ** 2)) * DEG_PER_RAD),
+        "iae_deg_s": float(np.sum(np.abs(ew)) * dt * DEG_PER_RAD),
+        "rms_u_v": float(np.sqrt(np.mean(uw ** 2))),
+        "max_abs_u_v": float(np.max(np.abs(uw))),
+        "saturation_fraction": float(np.mean(np.abs(uw) >= valve_limit * (1.0 - 1e-9))),
+        "chattering_v_per_step": float(np.mean(np.abs(np.diff(uw)))) if uw.size > 1 else 0.0,
+        "samples": int(tw.size),
+        "finite": finite,
+    }

@@ -1,0 +1,138 @@
+# Tuned defaults of every node, generated from circhyd_ros/core/params.py by
+# python -m circhyd_ros.cli.write_defaults config/defaults.yaml (do not edit by hand).
+# Load with: ros2 run circhyd_ros <node> --ros-args --params-file config/defaults.yaml
+# or: run_experiment --params-file config/defaults.yaml
+plant_sim:
+  ros__parameters:
+    timing:
+      sample_period: 0.001  # Sample period of plant, filter and controller [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
+    plant:
+      supply_pressure: 4000000.0  # Supply pressure P_s (Table 2) [Pa]
+      tank_pressure: 0.0  # Return line pressure P_t (zero in the paper) [Pa]
+      bulk_modulus: 745000000.0  # Effective bulk modulus beta_e (Table 2) [Pa]
+      viscous_damping: 600.0  # Viscous damping B_t of (7); torque B_t R^2 dtheta (Table 2) [N/(m/s)]
+      inertia: 0.06  # Inertia J_l of piston rod and links without payload (Table 2) [kg*m^2]
+      area_1: 0.00024  # Effective ram area A_1, chamber 1 (Table 2) [m^2]
+      area_2: 0.00049  # Effective ram area A_2, chamber 2 (Table 2); ratio eps = A_2/A_1 (2) [m^2]
+      volume_1: 2.093e-05  # Volume V_10 of chamber 1 and its line at theta = 0 (Table 2) [m^3]
+      volume_2: 6.969e-05  # Volume V_20 of chamber 2 and its line at theta = 0 (Table 2) [m^3]
+      valve_gain: 0.000126  # Servo amplifier and valve gain K_v of (8), x_v = K_v u (Table 2) [m/V]
+      flow_gain: 0.342  # Flow gain K_q0 of (4) at P_l = 0 (Table 2); sets C_d*w of the orifice law (1) [m^2/s]
+      flow_pressure_coefficient: 4.8e-12  # Flow-pressure coefficient K_c0 of (4) (Table 2); used by the reduced model (9) only: the orifice law (1) has its own x_v-dependent K_c [m^3/(Pa*s)]
+      curvature_radius: 0.0635  # Curvature radius R of the piston rod. Not given by the paper: Table 3's phi_1 and phi_2 follow from Table 2 only for R = 63-64 mm [m]
+      oil_density: 850.0  # Oil density rho of (1); not in the paper, mineral oil ISO VG 32-46 [kg/m^3]
+      internal_leakage: 2.0e-14  # Internal (cross-piston) leakage coefficient C_i of (5); not in the paper, a tight seal (the paper calls leakage insignificant): about 2 ml/min at 1.8 MPa [m^3/(Pa*s)]
+      external_leakage: 1.0e-15  # External leakage coefficient C_e of (5); not in the paper [m^3/(Pa*s)]
+      orifice_transition_pressure: 10000.0  # Pressure drop below which the square-root orifice law (1) turns smoothly linear (laminar), keeping its slope finite at zero drop [Pa]
+      valve_limit: 10.0  # Valve input saturation |u| <= limit [V]
+      servo_valve_dynamics: false  # Model the servo valve as second order instead of (8)'s static gain
+      servo_valve_bandwidth_hz: 100.0  # Servo valve natural frequency [Hz]
+      servo_valve_damping: 0.7  # Servo valve damping ratio
+      payload_mass_kg: 0.0  # Payload mass m (Case 2 of Sec. IV: 10 kg) [kg]
+      payload_lever_arm: 0.2  # Distance l from the joint axis to the payload's centre of mass; not in the paper. Adds gravity torque m g l sin(theta) and inertia m l^2 [m]
+      gravity: 9.81  # Gravitational acceleration [m/s^2]
+      disturbance_torque: 0.0  # Constant external disturbance torque in T_l of (7) [N*m]
+      disturbance_amplitude: 0.0  # Amplitude of a sinusoidal disturbance torque in T_l [N*m]
+      disturbance_frequency_hz: 0.0  # Frequency of the sinusoidal disturbance torque [Hz]
+      coulomb_friction: 0.0  # Coulomb friction torque (optional; 0 = off) [N*m]
+      static_friction: 0.0  # Static (breakaway) friction torque of the Stribeck curve; at most the Coulomb value means no Stribeck hump [N*m]
+      stribeck_velocity: 0.05  # Stribeck velocity [rad/s]
+      friction_smoothing_velocity: 0.01  # Velocity over which friction turns from -F to +F (tanh), for a non-stiff integration [rad/s]
+      end_stop_min: -1.0472  # Lower mechanical end stop [rad]
+      end_stop_max: 1.0472  # Upper mechanical end stop [rad]
+      end_stop_stiffness: 20000.0  # End-stop contact stiffness [N*m/rad]
+      end_stop_damping: 50.0  # End-stop contact damping [N*m*s/rad]
+      initial_angle: 0.0  # Joint angle at start (at rest, pressures balanced) [rad]
+      substeps: 5  # RK4 sub-steps per sample; the command switches on a sub-step boundary
+    sensor:
+      adc_bits: 16  # A/D resolution over the sensor range [bit]
+      range_min: -3.141592653589793  # Lowest angle the sensor reads [rad]
+      range_max: 3.141592653589793  # Highest angle the sensor reads [rad]
+      noise_std: 5.0e-05  # Standard deviation of white sensor noise before quantization [rad]
+      seed: 1  # Seed of the sensor noise generator
+angle_filter:
+  ros__parameters:
+    timing:
+      sample_period: 0.001  # Sample period of plant, filter and controller [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
+    filter:
+      method: tracking  # tracking: linear third-order tracking filter; levant: robust exact differentiator
+      bandwidth_hz: 90.0  # Tracking filter: its three poles at this frequency [Hz]
+      levant_lipschitz: 30.0  # Levant differentiator: bound L on the third derivative of the angle [rad/s^3]
+      levant_substeps: 10  # Levant differentiator: Euler sub-steps per sample
+controller:
+  ros__parameters:
+    timing:
+      sample_period: 0.001  # Sample period of plant, filter and controller [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
+    law: afsmc  # Control law: afsmc (25), asmc (16), smc (exponential reaching), pid
+    reference:
+      kind: sine  # sine: the paper's 20 deg sin(pi t / 2); step: smooth step; gait: hip gait-like periodic; sines: sum of sines
+      amplitude_deg: 20.0  # sine: amplitude [deg]
+      frequency_hz: 0.25  # sine: frequency (pi/2 rad/s is 0.25 Hz) [Hz]
+      offset_deg: 0.0  # Offset added to every trajectory [deg]
+      step_from_deg: 0.0  # step: start angle [deg]
+      step_to_deg: 20.0  # step: end angle [deg]
+      step_start: 1.0  # step: time the step begins [s]
+      step_duration: 1.0  # step: rise time (7th-order polynomial, smooth to jerk) [s]
+      gait_period: 1.2  # gait: stride period [s]
+      gait_scale: 1.0  # gait: scale of the hip flexion curve (1 = about -10..+25 deg)
+      sines_amplitudes_deg: [10.0, 5.0]  # sines: amplitudes [deg]
+      sines_frequencies_hz: [0.2, 0.7]  # sines: frequencies [Hz]
+      sines_phases: [0.0, 0.0]  # sines: phases [rad]
+    afsmc:
+      c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
+      c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
+      switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
+      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
+      phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
+      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
+      phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
+      gamma_1: 1.0e-12  # Adaptation rate gamma_1 of (19)
+      gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
+      gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
+      phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
+      phi_1_max: 1.1e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
+      phi_2_min: 0.037  # Projection (21) lower bound of phi_2 [V*s/rad]
+      phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
+      phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
+      phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
+      sliding_surface_scale: 150.0  # s that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^2]
+      sliding_rate_scale: 30000.0  # ds/dt that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^3]
+      gain_min: 0.00035  # k_fs for the output singleton ZO (Fig. 4: normalized 0) [V*s^2/rad]
+      gain_max: 0.00086  # k_fs for the output singleton VB (Fig. 4: normalized 1) [V*s^2/rad]
+      sliding_rate_time_constant: 0.002  # Low-pass time constant on the backward difference giving ds/dt [s]
+    asmc:
+      c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
+      c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
+      switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
+      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
+      phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
+      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
+      phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
+      gamma_1: 1.0e-12  # Adaptation rate gamma_1 of (19)
+      gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
+      gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
+      phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
+      phi_1_max: 1.1e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
+      phi_2_min: 0.037  # Projection (21) lower bound of phi_2 [V*s/rad]
+      phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
+      phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
+      phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
+      proportional_gain: 0.0006  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
+    smc:
+      c1: 20000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
+      c2: 150.0  # Sliding surface (11) coefficient c_2 [1/s]
+      switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
+      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
+      phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
+      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
+      phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
+      proportional_gain: 0.001  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
+    pid:
+      kp: 6.0  # Proportional gain [V/rad]
+      ki: 1000.0  # Integral gain [V/(rad*s)]
+      kd: 0.0  # Derivative gain [V*s/rad]
+      derivative_time_constant: 0.002  # First-order filter on the derivative term [s]
+      output_limit: 10.0  # Output clamp; the integrator stops while clamped (anti-windup) [V]

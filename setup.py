@@ -1,0 +1,31 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'circhyd_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='circhyd_ros maintainers',
+    maintainer_email='maintainer@example.com',
+    description='Simulation and control of a circular hydraulic actuator (ROS 2 Jazzy).',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'run_experiment = circhyd_ros.cli.run_experiment:main',
+            'plant_sim = circhyd_ros.ros.plant_node:main',
+            'angle_filter = circhyd_ros.ros.filter_node:main',
+            'controller = circhyd_ros.ros.controller_node:main',
+        ],
+    },
+)
