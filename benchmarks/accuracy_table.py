@@ -11,7 +11,10 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # measure this checkout
 
 from circhyd_ros.core.closed_loop import simulate
 from circhyd_ros.core.config_files import experiment_from_files

@@ -7,6 +7,11 @@ per step, a 40 s closed-loop run < 10 s).
 """
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # measure this checkout
+
 import argparse
 import math
 import time

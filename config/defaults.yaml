@@ -89,7 +89,7 @@ controller:
       phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
       phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
       phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
-      gamma_1: 1.0e-12  # Adaptation rate gamma_1 of (19)
+      gamma_1: 1.0e-11  # Adaptation rate gamma_1 of (19)
       gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
       gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
       phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
@@ -98,6 +98,7 @@ controller:
       phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
       phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
       phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
+      adaptation_dead_zone: 100.0  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
       sliding_surface_scale: 150.0  # s that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^2]
       sliding_rate_scale: 30000.0  # ds/dt that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^3]
       gain_min: 0.00035  # k_fs for the output singleton ZO (Fig. 4: normalized 0) [V*s^2/rad]
@@ -111,7 +112,7 @@ controller:
       phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
       phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
       phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
-      gamma_1: 1.0e-12  # Adaptation rate gamma_1 of (19)
+      gamma_1: 1.0e-11  # Adaptation rate gamma_1 of (19)
       gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
       gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
       phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
@@ -120,6 +121,7 @@ controller:
       phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
       phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
       phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
+      adaptation_dead_zone: 100.0  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
       proportional_gain: 0.0006  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
     smc:
       c1: 20000.0  # Sliding surface (11) coefficient c_1 [1/s^2]

@@ -131,7 +131,9 @@ class SlidingModeController(Controller):
         u_ap = k * s + p.switching_gain * switching                 # (15), (23)-(24)
         u = u_eq + u_ap                                             # (16), (25)
         if self.adaptive:
-            self._adapt(s * regressor_1, s * x2, s * x3)
+            delta = p.adaptation_dead_zone
+            s_delta = s - delta * saturation(s / delta) if delta > 0.0 else s
+            self._adapt(s_delta * regressor_1, s_delta * x2, s_delta * x3)
         return ControlOutput(self._clamp(u), u, e1, s, s_rate, (ph1, ph2, ph3), k, u_eq, u_ap)
 
     def _sliding_rate(self, s: float) -> float:

@@ -381,7 +381,7 @@ class SmcParameters(SlidingModeParameters):
 class AdaptiveParameters(SlidingModeParameters):
     """Adaptation law (19) with projection (21) onto [phi_min, phi_max] (Assumption 2)."""
 
-    gamma_1: float = quantity(1.0e-12, "Adaptation rate gamma_1 of (19)", "", 0.0, 1.0)
+    gamma_1: float = quantity(1.0e-11, "Adaptation rate gamma_1 of (19)", "", 0.0, 1.0)
     gamma_2: float = quantity(3.0e-5, "Adaptation rate gamma_2 of (19)", "", 0.0, 1.0)
     gamma_3: float = quantity(2.3e-11, "Adaptation rate gamma_3 of (19)", "", 0.0, 1.0)
     phi_1_min: float = quantity(1.1e-7, "Projection (21) lower bound of phi_1", "V*s^3/rad", 0.0, 1.0)
@@ -390,6 +390,10 @@ class AdaptiveParameters(SlidingModeParameters):
     phi_2_max: float = quantity(3.7, "Projection (21) upper bound of phi_2", "V*s/rad", 0.0, 100.0)
     phi_3_min: float = quantity(4.8e-5, "Projection (21) lower bound of phi_3", "V*s^2/rad", 0.0, 10.0)
     phi_3_max: float = quantity(9.6e-4, "Projection (21) upper bound of phi_3", "V*s^2/rad", 0.0, 10.0)
+    adaptation_dead_zone: float = quantity(
+        100.0, "Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): "
+        "sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat "
+        "(bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly", "rad/s^2", 0.0, 1.0e6)
 
     def cross_field_problems(self) -> list[str]:
         out = []

@@ -1,6 +1,7 @@
 """The valve-controlled circular hydraulic actuator: nonlinear plant (1)-(8) and reduced model (9).
 
-The nonlinear plant integrates, with fixed-step RK4 sub-steps inside each sample,
+The nonlinear plant integrates, with RK4 sub-steps inside each sample (``substeps`` of them, more
+where the pressure equations turn stiff: see :meth:`NonlinearPlant.step`),
 
 * the orifice law (1) of the four-way valve, the square root regularized below
   ``orifice_transition_pressure`` so that its slope stays finite at zero drop;
@@ -173,8 +174,13 @@ class NonlinearPlant:
 
     def _derivatives(self, x: list, u: float, t: float) -> tuple:
         c = self._c
-        theta, omega, p1, p2 = x[0], x[1], x[2], x[3]
+        theta, omega = x[0], x[1]
         ps, pt = c[2], c[3]
+        # Relief and anti-cavitation valves hold the pressures in [P_t, P_s], also inside the
+        # RK4 stages (clamping only after each step let stages see pressures far outside).
+        p1, p2 = x[2], x[3]
+        p1 = ps if p1 > ps else (pt if p1 < pt else p1)
+        p2 = ps if p2 > ps else (pt if p2 < pt else p2)
         if c[26]:  # second-order servo valve
             xv = x[4]
             dxv, ddxv = x[5], c[27] * (c[25] * u - xv) - c[28] * x[5]
@@ -193,6 +199,10 @@ class NonlinearPlant:
         ar1, ar2 = c[5], c[6]
         dp1 = c[4] / (c[7] + ar1 * theta) * (q1 - q_int - c[10] * (p1 - pt) - ar1 * omega)
         dp2 = c[4] / (c[8] - ar2 * theta) * (-q2 + q_int - c[10] * (p2 - pt) + ar2 * omega)
+        if (p1 >= ps and dp1 > 0.0) or (p1 <= pt and dp1 < 0.0):
+            dp1 = 0.0
+        if (p2 >= ps and dp2 > 0.0) or (p2 <= pt and dp2 < 0.0):
+            dp2 = 0.0
         # (7)
         domega = (p1 * ar1 - p2 * ar2 - c[11] * omega - self._load_torque(theta, omega, t)) * c[12]
         return (omega, domega, dp1, dp2, dxv, ddxv)
@@ -211,53 +221,67 @@ class NonlinearPlant:
         y[3] = min(max(y[3], pt), ps)
         return y
 
-    def _stable_substeps(self, command: float) -> int:
-        """Sub-steps this sample needs for RK4 to stay stable on the stiff pressure modes.
+    def _pressure_stiffness(self, x: list, u: float) -> float:
+        """Largest eigenvalue magnitude of the pressure equations' own Jacobian (diagonal) at x.
 
-        Near zero pressure drop the regularized orifice law (1) has its largest slope,
-        C_d w |x_v| sqrt(2/rho) / sqrt(delta) (delta = orifice_transition_pressure); times
-        beta_e over the smaller chamber volume it bounds the eigenvalue lambda of the pressure
-        equations.  RK4 is stable for h lambda < 2.78; h lambda <= 2 is kept.  At large valve
-        openings this needs far more than the configured ``substeps`` (a saturated valve against
-        an end stop: several hundred per ms), otherwise the pressures oscillate between the clamps.
+        d(Q_i)/d(P_i) of the regularized orifice law (1) plus leakage, times beta_e / V_i.
         """
-        c, x = self._c, self._x
-        xv = c[25] * max(abs(command), abs(self._u))
-        if c[26]:  # the second-order spool may overshoot its static position
-            xv = max(2.0 * xv, abs(x[4]))
-        reach = abs(x[1]) * self._timing.sample_period
-        v1 = c[7] + c[5] * (x[0] - reach)
-        v2 = c[8] - c[6] * (x[0] + reach)
-        v_min = max(min(v1, v2), 0.05 * min(c[7], c[8]))
-        lam = c[4] / v_min * (c[0] * xv / math.sqrt(math.sqrt(c[1])) + c[9] + c[10])
-        return int(math.ceil(0.5 * lam * self._timing.sample_period))
+        c = self._c
+        ps, pt, d2 = c[2], c[3], c[1]
+        xv = x[4] if c[26] else c[25] * u
+        k = abs(c[0] * xv)
+        p1 = ps if x[2] > ps else (pt if x[2] < pt else x[2])
+        p2 = ps if x[3] > ps else (pt if x[3] < pt else x[3])
+        if xv >= 0.0:
+            dp_a, dp_b = ps - p1, p2 - pt
+        else:
+            dp_a, dp_b = p1 - pt, ps - p2
+        # d/d(dp) of dp (dp^2 + delta^2)^(-1/4) = (dp^2/2 + delta^2) / (dp^2 + delta^2)^(5/4)
+        slope_a = (0.5 * dp_a * dp_a + d2) / (dp_a * dp_a + d2) ** 1.25
+        slope_b = (0.5 * dp_b * dp_b + d2) / (dp_b * dp_b + d2) ** 1.25
+        leak = c[9] + c[10]
+        v1 = max(c[7] + c[5] * x[0], 1.0e-3 * c[7])
+        v2 = max(c[8] - c[6] * x[0], 1.0e-3 * c[8])
+        return c[4] * max((k * slope_a + leak) / v1, (k * slope_b + leak) / v2)
 
     def step(self, command: float, delay: float | None = None) -> PlantState:
         """Advance one sample; ``command`` replaces the previous one ``delay`` s into the sample.
 
         The switch happens on the nearest sub-step boundary.  ``delay`` defaults to the
         configured computation delay.  The command is saturated at the valve limit (8).
-        The sample uses ``substeps`` RK4 sub-steps, or more where the valve opening makes the
-        pressure equations stiff (see :meth:`_stable_substeps`).
+
+        The sample takes ``substeps`` RK4 sub-steps unless the pressure equations are too stiff
+        for them: near a small pressure drop the orifice law (1) is steep, and with beta_e over
+        a chamber volume it gives eigenvalues far beyond the RK4 stability limit (h lambda < 2.78)
+        at large valve openings.  The sample is then recomputed with enough sub-steps that
+        h lambda <= 2 at every sub-step it visits (at a saturated valve against an end stop,
+        several hundred per ms); otherwise the pressures would oscillate between the clamps.
         """
         limit = self._params.valve_limit
         if not math.isfinite(command):
             raise ValueError(f"valve command must be finite (got {command!r})")
         command = min(max(command, -limit), limit)
-        n = max(self._params.substeps, self._stable_substeps(command))
-        h = self._timing.sample_period / n
+        T = self._timing.sample_period
         if delay is None:
             delay = self._timing.computation_delay
-        switch = min(max(int(round(delay / h)), 0), n)
-        x, t = self._x, self._t
-        for i in range(n):
-            if i == switch:
-                self._u = command
-            x = self._rk4(x, self._u, t, h)
-            t += h
+        n = self._params.substeps
+        while True:
+            h = T / n
+            switch = min(max(int(round(delay / h)), 0), n)
+            x, t, u, lam = self._x, self._t, self._u, 0.0
+            for i in range(n):
+                if i == switch:
+                    u = command
+                lam = max(lam, self._pressure_stiffness(x, u))
+                x = self._rk4(x, u, t, h)
+                t += h
+            needed = int(math.ceil(0.5 * lam * T))
+            if needed <= n:
+                break
+            n = max(needed, 2 * n)
         self._u = command
         self._x = x
-        self._t = self._timing.sample_period * round(t / self._timing.sample_period)
+        self._t = T * round(t / T)
         return self.state()
 
 
@@ -321,7 +345,10 @@ class ReducedPlant:
     def step(self, command: float, delay: float | None = None) -> tuple[float, float, float]:
         """Advance one sample, with the same input timing as :meth:`NonlinearPlant.step`."""
         limit = self._params.valve_limit
-        command = min(max(float(command), -limit), limit)
+        command = float(command)
+        if not math.isfinite(command):
+            raise ValueError(f"valve command must be finite (got {command!r})")
+        command = min(max(command, -limit), limit)
         n = self._params.substeps
         switch = min(max(int(round((self._timing.computation_delay if delay is None else delay)
                                    / self._h)), 0), n)

@@ -1,0 +1,22 @@
+"""config/defaults.yaml is generated from the parameter specs and must not drift from them."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from circhyd_ros.cli.write_defaults import HEADER
+from circhyd_ros.core.config_files import defaults_document, load_groups
+from circhyd_ros.core.params import NODE_PARAMETER_GROUPS
+
+DEFAULTS = Path(__file__).resolve().parents[2] / "config" / "defaults.yaml"
+
+
+def test_defaults_file_is_up_to_date():
+    assert DEFAULTS.read_text() == defaults_document(HEADER), (
+        "config/defaults.yaml is stale: run python -m circhyd_ros.cli.write_defaults config/defaults.yaml")
+
+
+def test_defaults_file_loads_back_to_the_code_defaults():
+    for node, groups in NODE_PARAMETER_GROUPS.items():
+        loaded = load_groups([DEFAULTS], node)
+        for prefix, cls in groups.items():
+            assert loaded[prefix] == cls(), f"{node}/{prefix}"
