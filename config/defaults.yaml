@@ -4,6 +4,10 @@
 # or: run_experiment --params-file config/defaults.yaml
 plant_sim:
   ros__parameters:
+    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
+    lockstep: false  # Lock-step simulated time: advance one sample only when the command answering the last one has arrived, apply it at sample time + timing.computation_delay and publish /clock (the other nodes then use use_sim_time). false: wall-clock timer, command applied from its measured arrival
+    lockstep_timeout: 1.0  # Lock-step: wall time to wait for the command answering a sample before proceeding with the last command (each timeout is counted and logged) [s]
+    diagnostics_period: 1.0  # Period of the loop-timing report on diagnostics (diagnostic_msgs/DiagnosticArray); 0 = off [s]
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
       computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
@@ -53,6 +57,7 @@ plant_sim:
       seed: 1  # Seed of the sensor noise generator
 angle_filter:
   ros__parameters:
+    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
       computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
@@ -63,10 +68,12 @@ angle_filter:
       levant_substeps: 10  # Levant differentiator: Euler sub-steps per sample
 controller:
   ros__parameters:
+    law: afsmc  # Control law: afsmc (25), asmc (16), smc (exponential reaching), pid
+    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
+    valve_limit: 10.0  # Output clamp |u| <= valve_limit of the published command; set it to the plant's plant.valve_limit [V]
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
       computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
-    law: afsmc  # Control law: afsmc (25), asmc (16), smc (exponential reaching), pid
     reference:
       kind: sine  # sine: the paper's 20 deg sin(pi t / 2); step: smooth step; gait: hip gait-like periodic; sines: sum of sines
       amplitude_deg: 20.0  # sine: amplitude [deg]

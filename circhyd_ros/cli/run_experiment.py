@@ -1,4 +1,4 @@
-"""``run_experiment``: one closed-loop run of the actuator, its metrics printed and saved.
+"""Run one closed-loop experiment of the circular hydraulic actuator; print and save its metrics.
 
     run_experiment --controller afsmc --payload-kg 10 --duration 40 --output runs/case2
 
@@ -38,7 +38,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--payload-kg", type=float, default=None, help="payload mass (Case 2: 10)")
     parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds")
     parser.add_argument("--params-file", action="append", default=[], metavar="YAML",
-                        help="ROS parameter file (repeatable, later files win), e.g. config/paper_gains.yaml")
+                        help="ROS parameter file (repeatable, later files win); a bare name such as "
+                        "paper_gains.yaml is also looked up in the package's share/circhyd_ros/config")
     parser.add_argument("--output", type=Path, default=None, metavar="DIR",
                         help="write metrics.json (and the time series) here")
     parser.add_argument("--seed", type=int, default=None, help="sensor noise seed")
@@ -100,10 +101,23 @@ def write_outputs(result: SimulationResult, directory: Path) -> list[Path]:
     return [metrics_path, series_path]
 
 
+def resolve_params_file(name: str) -> Path:
+    """``name`` as given if it exists, else the installed config file of that name."""
+    path = Path(name)
+    if path.exists() or path.parent != Path("."):
+        return path
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        installed = Path(get_package_share_directory("circhyd_ros")) / "config" / name
+    except (ImportError, PackageNotFoundError, LookupError, ValueError):
+        return path
+    return installed if installed.exists() else path
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        config = experiment_from_files(args.params_file, duration=args.duration, law=args.controller,
+        config = experiment_from_files([resolve_params_file(f) for f in args.params_file], duration=args.duration, law=args.controller,
                                        payload_kg=args.payload_kg, seed=args.seed,
                                        plant_model=args.plant_model)
     except (ParameterError, ValueError) as exc:

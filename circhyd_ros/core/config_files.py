@@ -48,7 +48,7 @@ def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         data = yaml.load(path.read_text(), Loader=_Loader)
     except FileNotFoundError:
         raise ParameterError(f"parameter file {path} does not exist") from None
-    except (OSError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise ParameterError(f"parameter file {path} is not readable YAML: {exc}") from None
     if data is None:
         return {}

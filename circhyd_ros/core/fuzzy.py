@@ -39,7 +39,9 @@ def _active(x: float) -> tuple[int, float, float]:
     """Index i of the left active membership and degrees of labels i and i + 1."""
     x = min(max(x, -1.0), 1.0)
     i = min(int((x + 1.0) * 2.0), 3)
-    w_right = (x - INPUT_PEAKS[i]) * 2.0
+    # Clipped: where (x + 1) * 2 rounds up to the next cell, x lies a rounding error left of
+    # its peak and the unclipped weight would be a tiny negative number.
+    w_right = min(max((x - INPUT_PEAKS[i]) * 2.0, 0.0), 1.0)
     return i, 1.0 - w_right, w_right
 
 

@@ -25,10 +25,11 @@ def tracking_metrics(time: Sequence[float], reference: Sequence[float], angle: S
     t = np.asarray(time, dtype=float)
     if t.size == 0:
         raise ValueError("no samples to evaluate")
-    e = np.asarray(reference, dtype=float) - np.asarray(angle, dtype=float)
+    r, a = np.asarray(reference, dtype=float), np.asarray(angle, dtype=float)
     u = np.asarray(command, dtype=float)
-    if not (e.shape == u.shape == t.shape):
+    if not (r.shape == a.shape == u.shape == t.shape):   # before subtracting: no broadcasting
         raise ValueError("time, reference, angle and command must have equal length")
+    e = r - a
     duration = float(t[-1] - t[0]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
     start = evaluation_start(duration) + t[0] if window_start is None else window_start
     mask = t >= start - 1e-9

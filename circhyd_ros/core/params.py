@@ -60,6 +60,8 @@ class ParameterSpec:
                 return f"{self.name} must be a string (got {value!r})"
             if self.choices is not None and value not in self.choices:
                 return f"{self.name} must be one of {', '.join(self.choices)} (got {value!r})"
+            if self.choices is None and not value.strip():
+                return f"{self.name} must not be empty"
             return None
         elif kind is list:
             if not isinstance(value, (list, tuple)):
@@ -457,20 +459,65 @@ class PidParameters(ParameterGroup):
 CONTROLLER_LAWS = ("afsmc", "asmc", "smc", "pid")
 
 
+DEFAULT_JOINT_NAME = "hip_joint"
+
+
+def _joint_name() -> str:
+    return quantity(DEFAULT_JOINT_NAME, "Joint name in the JointState messages (measured_joint_states, "
+                    "joint_states, reference); messages without this joint are dropped")
+
+
+def _spec_of(group: type, name: str) -> ParameterSpec:
+    return next(s for s in group.specs() if s.name == name)
+
+
 @dataclass(frozen=True)
-class ControllerSelection(ParameterGroup):
-    """Which law the controller node runs."""
+class PlantNodeParameters(ParameterGroup):
+    """plant_sim's own parameters (declared without prefix; the pure core ignores them)."""
+
+    joint_name: str = _joint_name()
+    lockstep: bool = quantity(
+        False, "Lock-step simulated time: advance one sample only when the command answering the last one "
+        "has arrived, apply it at sample time + timing.computation_delay and publish /clock (the other nodes "
+        "then use use_sim_time). false: wall-clock timer, command applied from its measured arrival",
+        read_only=True)
+    lockstep_timeout: float = quantity(
+        1.0, "Lock-step: wall time to wait for the command answering a sample before proceeding with the "
+        "last command (each timeout is counted and logged)", "s", 1.0e-3, 3600.0)
+    diagnostics_period: float = quantity(
+        1.0, "Period of the loop-timing report on diagnostics (diagnostic_msgs/DiagnosticArray); 0 = off", "s",
+        0.0, 3600.0, read_only=True)
+
+
+@dataclass(frozen=True)
+class FilterNodeParameters(ParameterGroup):
+    """angle_filter's own parameters (declared without prefix)."""
+
+    joint_name: str = _joint_name()
+
+
+_VALVE_LIMIT = _spec_of(PlantParameters, "valve_limit")
+
+
+@dataclass(frozen=True)
+class ControllerNodeParameters(ParameterGroup):
+    """controller's own parameters (declared without prefix): the law and the output clamp."""
 
     law: str = quantity("afsmc", "Control law: afsmc (25), asmc (16), smc (exponential reaching), pid",
                         choices=CONTROLLER_LAWS)
+    joint_name: str = _joint_name()
+    valve_limit: float = quantity(
+        _VALVE_LIMIT.default, "Output clamp |u| <= valve_limit of the published command; set it to the "
+        "plant's plant.valve_limit", _VALVE_LIMIT.unit, _VALVE_LIMIT.low, _VALVE_LIMIT.high)
 
 
 # The parameter groups each node declares, by ROS parameter prefix ("" = no prefix).
 # ROS nodes, parameter files and the pure-core engine all read this one table.
 NODE_PARAMETER_GROUPS: dict[str, dict[str, type[ParameterGroup]]] = {
-    "plant_sim": {"timing": TimingParameters, "plant": PlantParameters, "sensor": SensorParameters},
-    "angle_filter": {"timing": TimingParameters, "filter": FilterParameters},
-    "controller": {"timing": TimingParameters, "": ControllerSelection, "reference": ReferenceParameters,
+    "plant_sim": {"": PlantNodeParameters, "timing": TimingParameters, "plant": PlantParameters,
+                  "sensor": SensorParameters},
+    "angle_filter": {"": FilterNodeParameters, "timing": TimingParameters, "filter": FilterParameters},
+    "controller": {"": ControllerNodeParameters, "timing": TimingParameters, "reference": ReferenceParameters,
                    "afsmc": AfsmcParameters, "asmc": AsmcParameters, "smc": SmcParameters,
                    "pid": PidParameters},
 }

@@ -244,6 +244,21 @@ class NonlinearPlant:
         v2 = max(c[8] - c[6] * x[0], 1.0e-3 * c[8])
         return c[4] * max((k * slope_a + leak) / v1, (k * slope_b + leak) / v2)
 
+    def _stiffness_bound(self, command: float) -> float:
+        """An upper bound of :meth:`_pressure_stiffness` over the coming sample.
+
+        The orifice slope is largest at zero drop (1 / sqrt(delta)); the volumes are taken where
+        the rod may be by the end of the sample.
+        """
+        c, x = self._c, self._x
+        xv = c[25] * max(abs(command), abs(self._u))
+        if c[26]:  # the second-order spool may overshoot its static position
+            xv = max(2.0 * xv, abs(x[4]))
+        reach = abs(x[1]) * self._timing.sample_period + 0.01
+        v1 = max(c[7] + c[5] * (x[0] - reach), 1.0e-3 * c[7])
+        v2 = max(c[8] - c[6] * (x[0] + reach), 1.0e-3 * c[8])
+        return c[4] / min(v1, v2) * (c[0] * xv / math.sqrt(math.sqrt(c[1])) + c[9] + c[10])
+
     def step(self, command: float, delay: float | None = None) -> PlantState:
         """Advance one sample; ``command`` replaces the previous one ``delay`` s into the sample.
 
@@ -265,6 +280,7 @@ class NonlinearPlant:
         if delay is None:
             delay = self._timing.computation_delay
         n = self._params.substeps
+        check = 0.5 * self._stiffness_bound(command) * T > n   # else no sub-step can be unstable
         while True:
             h = T / n
             switch = min(max(int(round(delay / h)), 0), n)
@@ -272,7 +288,8 @@ class NonlinearPlant:
             for i in range(n):
                 if i == switch:
                     u = command
-                lam = max(lam, self._pressure_stiffness(x, u))
+                if check:
+                    lam = max(lam, self._pressure_stiffness(x, u))
                 x = self._rk4(x, u, t, h)
                 t += h
             needed = int(math.ceil(0.5 * lam * T))

@@ -18,8 +18,8 @@ CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 @functools.lru_cache(maxsize=None)
-def metrics(law: str, payload_kg: float, files: tuple[str, ...] = ()) -> dict:
-    config = experiment_from_files([CONFIG / f for f in files], duration=40.0, law=law, payload_kg=payload_kg)
+def metrics(law: str, payload_kg: float, files: tuple[str, ...] = (), duration: float = 40.0) -> dict:
+    config = experiment_from_files([CONFIG / f for f in files], duration=duration, law=law, payload_kg=payload_kg)
     return simulate(config).metrics
 
 
@@ -40,8 +40,12 @@ def test_afsmc_is_ahead_of_smc_with_the_payload():
 
 
 def test_the_papers_gains_go_unstable_on_the_table_2_plant():
-    """Table 3's phi_3 start (9.6e-3) is 20x the 4.8e-4 that Table 2 implies: see paper_gains.yaml."""
-    m = metrics("afsmc", 0.0, ("paper_gains.yaml",))
+    """Table 3's phi_3 start (9.6e-3) is 20x the 4.8e-4 that Table 2 implies: see paper_gains.yaml.
+
+    10 s suffice (metrics over 5-10 s): the run leaves the trajectory within a second, and once the
+    valve saturates the stiff plant needs many sub-steps per sample.
+    """
+    m = metrics("afsmc", 0.0, ("paper_gains.yaml",), 10.0)
     assert m["max_abs_error_deg"] > 5.0
 
 

@@ -1,0 +1,233 @@
+#!/usr/bin/env python3
+"""Timing of the ROS graph (plant_sim, angle_filter, controller) on this machine: prints, never asserts.
+
+For each executor (EventsExecutor, SingleThreadedExecutor):
+
+* real time, one process, ``--seconds`` s: commands answered before the next tick, tick period
+  jitter p50/p99, measurement->command latency p50/p99 (measured by the plant), lost messages,
+  CPU of one core;
+* real time, three processes (the plant here, filter and controller as child processes with
+  the same executor kind): latency p99, in time, lost, CPU of the three;
+* lock-step, one process: simulated steps per second of the three nodes alone and of
+  ``run_graph`` (with its recorder, setup included).
+
+Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_graph.py --seconds 60``.  Set
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (done here if unset) and a ROS_DOMAIN_ID of your own.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+REPO_ROOT = Path(__file__).resolve().parents[1]
+if str(REPO_ROOT) not in sys.path:
+    sys.path.insert(0, str(REPO_ROOT))
+
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from circhyd_ros.core.closed_loop import ExperimentConfig  # noqa: E402
+from circhyd_ros.core.params import TimingParameters  # noqa: E402
+from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
+from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
+from circhyd_ros.ros.graph import run_graph  # noqa: E402
+from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
+from circhyd_ros.ros.runtime import make_executor, spin_forever, spin_until  # noqa: E402
+
+EXECUTOR_NAMES = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
+CHILDREN = {"filter": AngleFilter, "controller": ControllerNode}
+_CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_self() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _cpu_pid(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / _CLK_TCK
+
+
+def _window(seconds: float) -> int:
+    """Statistics samples to keep for a run of ``seconds`` (with margin)."""
+    return int(1.1 * seconds / TimingParameters().sample_period) + 10
+
+
+def _namespace() -> str:
+    return f"/bench_{uuid.uuid4().hex[:8]}"
+
+
+def _report(title: str, plant: PlantSimulator, wall: float, cpu: float) -> None:
+    s = plant.stats.summary(plant.sample_period)
+    received = s["answers"] + s["extra"]
+    lost = int(s["samples"] - received)
+    print(f"  {title}: {s['samples']:.0f} ticks in {wall:.1f} s")
+    print(f"    commands before the next tick  {100.0 * s['in_time_fraction']:8.3f} %   (late {s['late']:.0f})")
+    print(f"    period jitter p50 / p99         {s['jitter_p50_us']:8.1f} / {s['jitter_p99_us']:.1f} us")
+    print(f"    sensor->command latency p50/p99 {s['latency_p50_us']:8.1f} / {s['latency_p99_us']:.1f} us")
+    print(f"    lost messages                   {lost:8d}")
+    print(f"    CPU                             {100.0 * cpu / wall:8.1f} % of one core")
+
+
+def _drain_and_stop(ex, plant: PlantSimulator) -> None:
+    plant.max_samples = plant.sample_index + 1       # publish nothing more
+    spin_until(ex, lambda: False, 0.2)
+
+
+def realtime_one_process(kind: str, seconds: float) -> None:
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    ns = _namespace()
+    nodes = []
+    ex = make_executor(kind, ctx)
+    try:
+        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds))
+        nodes = [plant, AngleFilter(context=ctx, namespace=ns), ControllerNode(context=ctx, namespace=ns)]
+        for node in nodes:
+            ex.add_node(node)
+        if not spin_until(ex, plant.connected, 10.0):
+            print("  real time, one process: graph did not connect")
+            return
+        cpu0, t0 = _cpu_self(), time.monotonic()
+        plant.start()
+        spin_until(ex, lambda: False, seconds)
+        wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
+        _drain_and_stop(ex, plant)
+        _report("real time, one process", plant, wall, cpu)
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        ctx.try_shutdown()
+
+
+def realtime_three_processes(kind: str, seconds: float) -> None:
+    ns = _namespace()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")])))
+    children = [subprocess.Popen([sys.executable, __file__, "--child", name, "--executor", kind, "--namespace", ns],
+                                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                for name in CHILDREN]
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    ex = make_executor(kind, ctx)
+    plant = None
+    try:
+        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds))
+        ex.add_node(plant)
+        # Connected, and the controller answers: wait for the children to be up.
+        if not spin_until(ex, plant.connected, 30.0):
+            print("  real time, three processes: graph did not connect")
+            return
+        spin_until(ex, lambda: False, 1.0)
+        cpu0 = _cpu_self() + sum(_cpu_pid(c.pid) for c in children)
+        t0 = time.monotonic()
+        plant.start()
+        spin_until(ex, lambda: False, seconds)
+        wall = time.monotonic() - t0
+        cpu = _cpu_self() + sum(_cpu_pid(c.pid) for c in children) - cpu0
+        _drain_and_stop(ex, plant)
+        _report("real time, three processes", plant, wall, cpu)
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        if plant is not None:
+            plant.destroy_node()
+        ctx.try_shutdown()
+        for child in children:
+            child.send_signal(signal.SIGINT)
+        for child in children:
+            try:
+                child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+
+
+def lockstep(kind: str, seconds: float) -> None:
+    config = ExperimentConfig(duration=seconds)
+    n = config.samples
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    ns = _namespace()
+    sim = [Parameter("use_sim_time", value=True)]
+    ex = make_executor(kind, ctx)
+    nodes = []
+    try:
+        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, max_samples=n,
+                               parameter_overrides=[Parameter("lockstep", value=True)])
+        nodes = [plant, AngleFilter(context=ctx, namespace=ns, parameter_overrides=sim),
+                 ControllerNode(context=ctx, namespace=ns, parameter_overrides=sim)]
+        for node in nodes:
+            ex.add_node(node)
+        spin_until(ex, plant.connected, 10.0)
+        t0 = time.monotonic()
+        plant.start()
+        spin_until(ex, lambda: plant.finished, 10.0 * seconds + 30.0, 0.05)
+        wall = time.monotonic() - t0
+        print(f"  lock-step, three nodes:   {plant.sample_index / wall:8.0f} steps/s "
+              f"({plant.sample_index} steps, {plant.stats.timeouts} timeouts)")
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        ctx.try_shutdown()
+    t0 = time.monotonic()
+    run_graph(config, executor=kind)
+    wall = time.monotonic() - t0
+    print(f"  lock-step, run_graph:     {config.samples / wall:8.0f} steps/s (recorder and setup included)")
+
+
+def child(name: str, kind: str, namespace: str) -> int:
+    rclpy.init(args=[])
+    node = CHILDREN[name](namespace=namespace)
+    ex = make_executor(kind)
+    ex.add_node(node)
+    try:
+        spin_forever(ex)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="real-time run length (default 60)")
+    parser.add_argument("--lockstep-seconds", type=float, default=5.0, help="simulated lock-step seconds")
+    parser.add_argument("--executors", default="events,single", help="comma-separated: events, single")
+    parser.add_argument("--skip", default="", help="comma-separated sections to skip: one,three,lockstep")
+    parser.add_argument("--child", choices=sorted(CHILDREN), help=argparse.SUPPRESS)
+    parser.add_argument("--executor", default="events", help=argparse.SUPPRESS)
+    parser.add_argument("--namespace", default="/", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    sys.stdout.reconfigure(line_buffering=True)
+    if args.child:
+        return child(args.child, args.executor, args.namespace)
+    skip = set(filter(None, args.skip.split(",")))
+    print(f"bench_graph: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, "
+          f"real time {args.seconds:g} s, lock-step {args.lockstep_seconds:g} simulated s")
+    for kind in filter(None, args.executors.split(",")):
+        print(f"{EXECUTOR_NAMES.get(kind, kind)}:")
+        if "one" not in skip:
+            realtime_one_process(kind, args.seconds)
+        if "three" not in skip:
+            realtime_three_processes(kind, args.seconds)
+        if "lockstep" not in skip:
+            lockstep(kind, args.lockstep_seconds)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

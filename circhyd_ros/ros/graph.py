@@ -1,0 +1,250 @@
+"""The three nodes in one process, one executor, no launch: the ROS engine of ``run_experiment``.
+
+:func:`run_graph` builds plant_sim, angle_filter and controller from an
+:class:`~circhyd_ros.core.closed_loop.ExperimentConfig` (its groups become parameter
+overrides), a recorder node that subscribes to their topics, waits until every topic is
+connected, starts the plant and spins until every sample is recorded.  In lock-step (default)
+the run reproduces :func:`~circhyd_ros.core.closed_loop.simulate` sample for sample; with
+``realtime=True`` the plant ticks on the wall clock.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import time
+from typing import Callable
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ..core.closed_loop import SERIES, ExperimentConfig, SimulationResult
+from ..core.controllers import CONTROLLERS
+from ..core.metrics import tracking_metrics
+from ..core.params import NODE_PARAMETER_GROUPS, ParameterGroup
+from . import interfaces as names
+from .controller_node import ControllerNode
+from .filter_node import AngleFilter
+from .node_parameters import ControllerNodeParameters, PlantNodeParameters
+from .parameters import parameter_overrides
+from .plant_node import PlantSimulator
+from .runtime import make_executor, spin_until
+
+#: Wall seconds without a new sample after which a run is declared stalled.
+STALL_TIMEOUT = 10.0
+#: Wall seconds to wait for discovery.
+CONNECT_TIMEOUT = 10.0
+#: Real time: wall seconds to wait for the last messages after the plant's last sample.
+DRAIN_TIME = 0.5
+
+_run_ids = itertools.count()
+
+#: Series filled from plant/ground_truth and from controller/diagnostics (same element names).
+_TRUTH = ("angle", "velocity", "acceleration", "pressure_1", "pressure_2", "load_torque", "measured_angle")
+_DIAG = ("command", "unsaturated", "sliding_surface", "sliding_surface_rate", "phi_hat_1", "phi_hat_2",
+         "phi_hat_3", "proportional_gain", "equivalent", "approaching", "reference", "reference_velocity")
+
+
+def node_overrides(config: ExperimentConfig, *, lockstep: bool) -> dict[str, list[Parameter]]:
+    """parameter_overrides for plant_sim, angle_filter and controller from ``config``."""
+    groups: dict[str, dict[str, ParameterGroup]] = {
+        "plant_sim": {"timing": config.timing, "plant": config.plant, "sensor": config.sensor,
+                      "": PlantNodeParameters(lockstep=lockstep)},
+        "angle_filter": {"timing": config.timing, "filter": config.filter},
+        "controller": {"timing": config.timing, "reference": config.reference,
+                       "": ControllerNodeParameters(law=config.law, valve_limit=config.plant.valve_limit)},
+    }
+    for prefix, cls in NODE_PARAMETER_GROUPS["controller"].items():
+        if prefix in CONTROLLERS:
+            params = config.controllers.get(prefix)
+            groups["controller"][prefix] = params if isinstance(params, cls) else cls()
+    out = {node: parameter_overrides(g) for node, g in groups.items()}
+    if lockstep:
+        for node in ("angle_filter", "controller"):
+            out[node].append(Parameter("use_sim_time", value=True))
+    return out
+
+
+class GraphRecorder(Node):
+    """Files the graph's messages under their sample index: the series of ``simulate``.
+
+    Ground truth and the A/D reading come from ``plant/ground_truth``, x1, x2, x3 from
+    ``joint_states``, the command, the control terms and the reference from
+    ``controller/diagnostics``.
+    """
+
+    TOPICS = ("truth", "estimate", "diagnostics")
+
+    def __init__(self, samples: int, sample_period: float, **kwargs):
+        super().__init__("graph_recorder", **kwargs)
+        self.samples = samples
+        self._period_ns = names.period_ns(sample_period)
+        self.origin_ns = 0
+        self.series = {name: np.full(samples, math.nan) for name in SERIES}
+        self.series["time"] = np.arange(samples) * sample_period
+        self.received = dict.fromkeys(self.TOPICS, 0)
+        self.remaining = samples * len(self.TOPICS)
+        qos = names.LOOP_QOS
+        self._subs = [
+            self.create_subscription(Float64MultiArray, names.GROUND_TRUTH, self._on_truth, qos),
+            self.create_subscription(JointState, names.JOINT_STATES, self._on_estimate, qos),
+            self.create_subscription(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, self._on_diagnostics, qos),
+        ]
+
+    def connected(self) -> bool:
+        return all(sub.get_publisher_count() > 0 for sub in self._subs)
+
+    @property
+    def recorded(self) -> int:
+        """Samples for which every topic has been seen (a lower bound)."""
+        return min(self.received.values())
+
+    def _index(self, sec: float, nanosec: float) -> int | None:
+        k = round((int(sec) * 1_000_000_000 + int(nanosec) - self.origin_ns) / self._period_ns)
+        return k if 0 <= k < self.samples else None
+
+    def _file(self, topic: str, msg: Float64MultiArray, keys: tuple[str, ...]) -> None:
+        d = names.decode_labelled(msg)
+        k = self._index(d["stamp_sec"], d["stamp_nanosec"])
+        if k is not None:
+            for key in keys:
+                self.series[key][k] = d[key]
+            self.received[topic] += 1
+            self.remaining -= 1
+
+    def _on_truth(self, msg: Float64MultiArray) -> None:
+        self._file("truth", msg, _TRUTH)
+
+    def _on_diagnostics(self, msg: Float64MultiArray) -> None:
+        self._file("diagnostics", msg, _DIAG)
+
+    def _on_estimate(self, msg: JointState) -> None:
+        k = self._index(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if k is not None:
+            self.series["x1"][k], self.series["x2"][k], self.series["x3"][k] = (
+                msg.position[0], msg.velocity[0], msg.effort[0])
+            self.received["estimate"] += 1
+            self.remaining -= 1
+
+
+def _spin_until_recorded(ex, context: Context, plant: PlantSimulator, recorder: GraphRecorder, realtime: bool,
+                         progress: Callable[[float], None] | None, sample_period: float) -> None:
+    """Spin until every sample is recorded (real time: or the plant stopped and the rest drained)."""
+    n = recorder.samples
+    every = max(1, int(round(1.0 / sample_period)))
+    reported = 0
+    last, last_change = -1, time.monotonic()
+    drain_until = None
+    next_check = 0.0
+    clock = time.monotonic
+    while recorder.remaining > 0:
+        ex.spin_once(timeout_sec=0.05)
+        now = clock()
+        if now < next_check:
+            continue                       # the checks below cost more than a callback
+        next_check = now + 0.05
+        if not context.ok():
+            raise KeyboardInterrupt("ROS context shut down during the run")
+        done = recorder.recorded
+        if done != last:
+            last, last_change = done, now
+        if progress is not None and done // every > reported:
+            reported = done // every
+            progress(min(done / n, 1.0))
+        if realtime and plant.finished:
+            drain_until = drain_until or now + DRAIN_TIME
+            if now > drain_until:
+                return
+        elif now - last_change > STALL_TIMEOUT:
+            raise RuntimeError(f"ROS graph stalled at sample {done} of {n} (no progress for {STALL_TIMEOUT:g} s)")
+    if progress is not None:
+        progress(1.0)
+
+
+def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str = "events",
+              progress: Callable[[float], None] | None = None, context: Context | None = None,
+              namespace: str | None = None) -> SimulationResult:
+    """Run ``config`` through the ROS graph in this process; the same result as ``simulate``.
+
+    Parameters
+    ----------
+    config:
+        The experiment (only the nonlinear plant model is simulated by the ROS plant).
+    realtime:
+        False (default): lock-step on simulated time, deterministic, as fast as the machine
+        goes, equal to the pure core.  True: the plant ticks on the wall clock.
+    executor:
+        ``events`` (EventsExecutor), ``single`` or ``multi``.
+    progress:
+        Called with the fraction done about every simulated second.
+    context:
+        An initialized rclpy Context to use; default a private one, shut down at the end.
+    namespace:
+        Namespace of the four nodes; default a unique one, so that the run never talks to
+        another graph on the same ROS domain (``/clock`` is global; the graph does not read it).
+
+    In real time the metrics also hold ``ros_graph``: the plant's loop statistics.
+    """
+    if config.plant_model != "nonlinear":
+        raise ValueError(f"the ROS engine simulates the nonlinear plant only (plant_model "
+                         f"{config.plant_model!r}); use the core engine for the reduced model")
+    own_context = context is None
+    if own_context:
+        context = Context()
+        rclpy.init(context=context, args=[])
+    if namespace is None:
+        namespace = f"/circhyd_graph_{os.getpid()}_{next(_run_ids)}"
+    n = config.samples
+    T = config.timing.sample_period
+    overrides = node_overrides(config, lockstep=not realtime)
+    common = {"context": context, "namespace": namespace, "use_global_arguments": False}
+    nodes: list[Node] = []
+    ex = None
+    try:
+        recorder = GraphRecorder(n, T, **common)
+        nodes.append(recorder)
+        filt = AngleFilter(parameter_overrides=overrides["angle_filter"], **common)
+        nodes.append(filt)
+        ctrl = ControllerNode(parameter_overrides=overrides["controller"], **common)
+        nodes.append(ctrl)
+        plant = PlantSimulator(parameter_overrides=overrides["plant_sim"], autostart=False, max_samples=n,
+                               stats_window=n, **common)
+        nodes.append(plant)
+        ex = make_executor(executor, context)
+        for node in nodes:
+            ex.add_node(node)
+        def connected() -> bool:       # every reader of the loop sees its writer, and vice versa
+            return (plant.connected() and recorder.connected() and filt.connected() and ctrl.connected()
+                    and filt.subscribers() >= 2 and ctrl.subscribers() >= 1)
+
+        if not spin_until(ex, connected, CONNECT_TIMEOUT, 0.01):
+            raise RuntimeError(f"ROS graph did not connect within {CONNECT_TIMEOUT:g} s")
+        plant.start()
+        recorder.origin_ns = plant.origin_ns
+        _spin_until_recorded(ex, context, plant, recorder, realtime, progress, T)
+        series = recorder.series
+        stats = plant.stats.summary(T)
+    finally:
+        if ex is not None:
+            ex.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        if own_context:
+            context.try_shutdown()
+    metrics = tracking_metrics(series["time"], series["reference"], series["angle"], series["command"],
+                               config.plant.valve_limit)
+    metrics.update({
+        "controller": config.law,
+        "payload_kg": config.plant.payload_mass_kg,
+        "duration_s": config.duration,
+        "phi_hat_final": [float(series[f"phi_hat_{i}"][-1]) for i in (1, 2, 3)],
+        "k_fs_final": float(series["proportional_gain"][-1]),
+    })
+    if realtime:
+        metrics["ros_graph"] = {**stats, "lost": int(n - min(recorder.received.values()))}
+    return SimulationResult(config, series, metrics)

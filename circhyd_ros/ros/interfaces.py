@@ -1,0 +1,128 @@
+"""Topic and service names, QoS profiles and message layouts of the circhyd_ros graph.
+
+Every name is relative, so a namespace (``-r __ns:=/left_hip``) moves the whole graph; the only
+absolute name is ``/clock``, which rclpy's time source reads.
+
+=============================  ==================================  ======  =========================
+name                           type                                rate    content
+=============================  ==================================  ======  =========================
+``measured_joint_states``      sensor_msgs/JointState              1 kHz   A/D angle reading (rad)
+``joint_states``               sensor_msgs/JointState              1 kHz   x1 (position, rad), x2
+                                                                           (velocity, rad/s), x3 in
+                                                                           **effort** (rad/s^2)
+``valve_command``              std_msgs/Float64                    1 kHz   valve input u (V)
+``reference``                  sensor_msgs/JointState              1 kHz   theta_d (position), its
+                                                                           rate (velocity), its
+                                                                           acceleration (effort)
+``controller/diagnostics``     std_msgs/Float64MultiArray          1 kHz   :data:`DIAGNOSTIC_FIELDS`
+``plant/ground_truth``         std_msgs/Float64MultiArray          1 kHz   :data:`GROUND_TRUTH_FIELDS`
+``diagnostics``                diagnostic_msgs/DiagnosticArray     1 Hz    plant loop timing
+``/clock``                     rosgraph_msgs/Clock                 1 kHz   lock-step only
+``controller/reset``           std_srvs/Trigger (service)          --      reset adaptation
+=============================  ==================================  ======  =========================
+
+``plant/ground_truth``, ``reference`` and ``controller/diagnostics`` are published only while
+someone subscribes (``get_subscription_count() > 0``), after the measurement or the command, so
+that they never delay the loop.
+
+The acceleration estimate x3 travels in the ``effort`` field of ``joint_states`` (and the
+reference acceleration in ``reference``): it is an acceleration in rad/s^2, **not a torque**.
+Keeping x1, x2, x3 in one message gives them one stamp; standard consumers of ``joint_states``
+read position and velocity as usual.
+
+The 1 kHz topics are reliable, keep-last 10, volatile (:data:`LOOP_QOS`): measured here, reliable
+keep-last 10 lost nothing at 1 kHz while best-effort depth 1 lost 0.5-2.7 %; a reliable reader
+costs nothing extra when nothing is lost.  Publishers accept ``qos_overrides`` parameters.
+"""
+from __future__ import annotations
+
+import array
+import math
+from typing import Iterable, Sequence
+
+from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+MEASURED_JOINT_STATES = "measured_joint_states"
+JOINT_STATES = "joint_states"
+VALVE_COMMAND = "valve_command"
+REFERENCE = "reference"
+CONTROLLER_DIAGNOSTICS = "controller/diagnostics"
+GROUND_TRUTH = "plant/ground_truth"
+PLANT_DIAGNOSTICS = "diagnostics"
+CLOCK = "/clock"
+RESET_SERVICE = "controller/reset"
+
+#: Reliable keep-last 10, volatile: the profile of every 1 kHz topic.
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: /clock: keep-last 1, reliable (compatible with the time source's best-effort reader).
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+#: Elements of ``plant/ground_truth``: the stamp of the sample, the true state at it (rad, rad/s,
+#: rad/s^2, Pa, Pa, N*m, m, V) and the A/D reading published on measured_joint_states (rad).
+GROUND_TRUTH_FIELDS = ("stamp_sec", "stamp_nanosec", "angle", "velocity", "acceleration", "pressure_1",
+                       "pressure_2", "load_torque", "spool_position", "applied_command", "measured_angle")
+#: Elements of ``controller/diagnostics``: the stamp of the sample answered, the ControlOutput
+#: (V, V, rad, rad/s^2, rad/s^3, phi_hat_1..3, V*s^2/rad, V, V) and the reference used (rad,
+#: rad/s, rad/s^2, rad/s^3).
+DIAGNOSTIC_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "error", "sliding_surface",
+                     "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
+                     "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
+                     "reference_jerk")
+
+
+def labelled_layout(fields: Sequence[str]) -> MultiArrayLayout:
+    """One dimension whose label lists the element names, comma-separated, in order."""
+    return MultiArrayLayout(dim=[MultiArrayDimension(label=",".join(fields), size=len(fields),
+                                                     stride=len(fields))], data_offset=0)
+
+
+def labelled_message(fields: Sequence[str]) -> Float64MultiArray:
+    """An empty Float64MultiArray with the :func:`labelled_layout` of ``fields``, to fill and reuse."""
+    return Float64MultiArray(layout=labelled_layout(fields))
+
+
+def fill(msg: Float64MultiArray, values: Iterable[float]) -> Float64MultiArray:
+    """``msg`` with ``values`` as its data."""
+    msg.data = array.array("d", values)
+    return msg
+
+
+def decode_labelled(msg: Float64MultiArray) -> dict[str, float]:
+    """Element name -> value of a message built with :func:`labelled_layout`."""
+    if not msg.layout.dim:
+        raise ValueError("Float64MultiArray has no labelled dimension")
+    names = msg.layout.dim[0].label.split(",")
+    if len(names) != len(msg.data):
+        raise ValueError(f"layout names {len(names)} elements but data has {len(msg.data)}")
+    return dict(zip(names, (float(v) for v in msg.data)))
+
+
+def stamp_to_ns(stamp: TimeMsg) -> int:
+    """builtin_interfaces/Time as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns: int) -> TimeMsg:
+    """Integer nanoseconds as builtin_interfaces/Time."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return TimeMsg(sec=sec, nanosec=nanosec)
+
+
+def period_ns(seconds: float) -> int:
+    """A sample period in integer nanoseconds."""
+    return int(round(seconds * 1e9))
+
+
+def joint_index(names: Sequence[str], joint: str) -> int | None:
+    """Index of ``joint`` in a JointState ``name`` list, or None."""
+    try:
+        return list(names).index(joint)
+    except ValueError:
+        return None
+
+
+def all_finite(values: Iterable[float]) -> bool:
+    return all(math.isfinite(v) for v in values)

@@ -1,0 +1,326 @@
+"""``plant_sim``: the simulated actuator and its A/D card, owner of the 1 kHz tick.
+
+Each sample k it publishes the A/D reading on ``measured_joint_states`` (stamp = sample time)
+and then, while anyone subscribes, the true state on ``plant/ground_truth``; it integrates the
+sample with the command that answers it (``valve_command``).  Commands are matched to samples
+by order: the first command after a measurement answers it.  The plant's timers run on the
+steady clock whatever ``use_sim_time`` says (it is the hardware, and the source of ``/clock``).
+
+* Real time (``lockstep: false``, default): a wall timer ticks at 1/timing.sample_period.  A
+  command arriving d seconds after tick k switches the valve d into sample k (a sub-step of the
+  plant's RK4); the sample is integrated as soon as its command is known, so the next tick only
+  reads the sensor and publishes.  If no command arrived by the next tick the sample runs with
+  the last command and is counted late.  Stamps are ROS time at the start plus k samples.
+* Lock-step (``lockstep: true``): sample k+1 is computed only when the command answering k has
+  arrived, applied at t_k + timing.computation_delay exactly as the pure core does; stamps are
+  k * sample_period from 0 and ``/clock`` is published before each sample, so the other nodes run
+  on sim time (``use_sim_time: true``).  A command that does not come within
+  ``lockstep_timeout`` s of wall time is reported and the sample proceeds with the last command.
+  In lock-step the plant starts once ``measured_joint_states`` has a subscriber and
+  ``valve_command`` a publisher.
+
+Non-finite commands are rejected (the last valid one is held), counted and warned about.  Loop
+timing (answers in time, latency, period jitter, rejections) is reported once per
+``diagnostics_period`` on ``diagnostics``.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock as WallClock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+
+from ..core.params import PlantParameters, SensorParameters, TimingParameters
+from ..core.plant import NonlinearPlant, PlantState
+from ..core.sensor import AngleSensor
+from . import interfaces as names
+from .node_parameters import ROS_NODE_PARAMETER_GROUPS, PlantNodeParameters
+from .parameters import NodeParameters
+from .runtime import run_node
+
+NODE_NAME = "plant_sim"
+
+
+@dataclass
+class LoopStatistics:
+    """Counters and recent timing samples of the plant's loop (nanoseconds)."""
+
+    window: int = 120_000
+    samples: int = 0              # measurements published
+    answers: int = 0              # commands received as the answer to a sample
+    in_time: int = 0              # answers before the next tick (real time) / before the timeout
+    late: int = 0                 # samples run without their answer (real time)
+    extra: int = 0                # commands beyond one per sample
+    timeouts: int = 0             # lock-step samples that proceeded without an answer
+    rejected: int = 0             # non-finite commands
+    latency_ns: deque = field(default_factory=deque)
+    period_ns: deque = field(default_factory=deque)
+
+    def __post_init__(self):
+        self.latency_ns = deque(maxlen=self.window)
+        self.period_ns = deque(maxlen=self.window)
+
+    def summary(self, period: float, last: int | None = None) -> dict[str, float]:
+        """Counts, the in-time fraction and latency / jitter percentiles (us) of the ``last`` samples."""
+        out: dict[str, float] = {k: getattr(self, k) for k in
+                                 ("samples", "answers", "in_time", "late", "extra", "timeouts", "rejected")}
+        out["in_time_fraction"] = self.in_time / self.samples if self.samples else math.nan
+
+        def recent(values: deque) -> np.ndarray:
+            data = values if last is None else list(itertools.islice(reversed(values), last))
+            return np.asarray(data, dtype=float) * 1e-3
+
+        lat = recent(self.latency_ns)
+        jit = np.abs(recent(self.period_ns) - period * 1e6)
+        for key, data in (("latency", lat), ("jitter", jit)):
+            for q in (50, 99):
+                out[f"{key}_p{q}_us"] = float(np.percentile(data, q)) if data.size else math.nan
+        return out
+
+
+class PlantSimulator(Node):
+    """The plant simulator node (see the module docstring).
+
+    Parameters
+    ----------
+    autostart:
+        Start the loop on construction (real time) or once connected (lock-step).  False leaves
+        it to :meth:`start` (the in-process graph starts after discovery).
+    max_samples:
+        Stop after publishing this many samples (None: run forever).
+    stats_window:
+        How many latency and period samples :attr:`stats` keeps.
+    **kwargs:
+        Passed to :class:`rclpy.node.Node` (``context``, ``namespace``, ``parameter_overrides``...).
+    """
+
+    def __init__(self, *, autostart: bool = True, max_samples: int | None = None,
+                 stats_window: int = 120_000, node_name: str = NODE_NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        try:
+            self._params = NodeParameters(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
+        except Exception:
+            self.destroy_node()          # a bad override: leave no half-built node behind
+            raise
+        value = self._params.value
+        self._timing: TimingParameters = value(TimingParameters)
+        self._local: PlantNodeParameters = value(PlantNodeParameters)
+        self._plant = NonlinearPlant(value(PlantParameters), self._timing)
+        self._sensor = AngleSensor(value(SensorParameters))
+        self.lockstep = self._local.lockstep
+        self._period_ns = names.period_ns(self._timing.sample_period)
+        self.max_samples = max_samples
+        self.stats = LoopStatistics(window=stats_window)
+
+        qos_options = QoSOverridingOptions.with_default_policies()
+        self._measured_pub = self.create_publisher(JointState, names.MEASURED_JOINT_STATES, names.LOOP_QOS,
+                                                   qos_overriding_options=qos_options)
+        self._truth_pub = self.create_publisher(Float64MultiArray, names.GROUND_TRUTH, names.LOOP_QOS)
+        self._clock_pub = (self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS) if self.lockstep
+                           else None)
+        self._diag_pub = self.create_publisher(DiagnosticArray, names.PLANT_DIAGNOSTICS, 10)
+        self._command_sub = self.create_subscription(Float64, names.VALVE_COMMAND, self._on_command,
+                                                     names.LOOP_QOS, qos_overriding_options=qos_options)
+        self._truth_msg = names.labelled_message(names.GROUND_TRUTH_FIELDS)
+        self._measured_msg = JointState(name=[self._local.joint_name])
+        self._clock_msg = Clock()
+
+        self._state: PlantState = self._plant.state()
+        self._command = 0.0            # last valid command (V)
+        self._k = 0                    # index of the last published sample
+        self._origin_ns = 0            # stamp of sample 0
+        self._awaiting = False         # the last published sample has no answer yet
+        self._published_ns = 0         # monotonic instant of the last publication
+        self._tick_ns = 0              # monotonic instant of the last tick (real time)
+        self.started = False
+        self.finished = False
+        self._tick_timer = None
+        self._watchdog = None
+        self._autostart = autostart
+        # The plant is the hardware: its timers run on the steady clock, whatever use_sim_time says.
+        self._wall = WallClock(clock_type=ClockType.STEADY_TIME)
+        if self.lockstep:
+            period = min(0.05, self._local.lockstep_timeout / 4.0)
+            self._watchdog = self.create_timer(period, self._on_watchdog, clock=self._wall)
+        if autostart and not self.lockstep:
+            self.start()
+        if self._local.diagnostics_period > 0.0:
+            self.create_timer(self._local.diagnostics_period, self._publish_diagnostics, clock=self._wall)
+        mode = "lock-step (sim time, /clock)" if self.lockstep else "real time"
+        self.get_logger().info(f"plant_sim ready: {mode}, sample period {self._timing.sample_period:g} s, "
+                               f"joint {self._local.joint_name!r}")
+
+    # -- public --------------------------------------------------------------------------
+    @property
+    def sample_index(self) -> int:
+        """Index of the last published sample."""
+        return self._k
+
+    @property
+    def sample_period(self) -> float:
+        """timing.sample_period (s)."""
+        return self._timing.sample_period
+
+    @property
+    def origin_ns(self) -> int:
+        """Stamp of sample 0 in nanoseconds (0 in lock-step)."""
+        return self._origin_ns
+
+    def connected(self) -> bool:
+        """Whether a filter listens and a controller talks."""
+        return self._measured_pub.get_subscription_count() > 0 and self._command_sub.get_publisher_count() > 0
+
+    def start(self) -> None:
+        """Publish sample 0 and, in real time, start the tick timer."""
+        if self.started:
+            return
+        self.started = True
+        self._k = 0
+        # Stamps: sim time from 0 in lock-step; the node's ROS time at the start otherwise.
+        self._origin_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
+        self._tick_ns = time.monotonic_ns()
+        self._publish_sample()
+        if not self.lockstep:
+            self._tick_timer = self.create_timer(self._timing.sample_period, self._on_tick, clock=self._wall)
+
+    # -- loop ----------------------------------------------------------------------------
+    def _apply_changes(self) -> None:
+        for cls, group in self._params.take_changes().items():
+            if cls is PlantParameters:
+                self._plant.set_params(group)
+            elif cls is SensorParameters:
+                self._sensor.set_params(group)
+            elif cls is TimingParameters:
+                self._timing = group
+            elif cls is PlantNodeParameters:
+                self._local = group
+                self._measured_msg.name = [group.joint_name]
+
+    def _advance(self, command: float, delay: float) -> None:
+        """Integrate the current sample with ``command`` switched ``delay`` s into it."""
+        self._apply_changes()
+        self._state = self._plant.step(command, delay)
+        self._command = command
+
+    def _publish_sample(self) -> None:
+        if self.max_samples is not None and self._k >= self.max_samples:
+            self._finish()
+            return
+        stamp_ns = self._origin_ns + self._k * self._period_ns
+        stamp = names.ns_to_stamp(stamp_ns)
+        s = self._state
+        if self._clock_pub is not None:
+            self._clock_msg.clock = stamp
+            self._clock_pub.publish(self._clock_msg)
+        y = self._sensor.read(s.angle)
+        msg = self._measured_msg
+        msg.header.stamp = stamp
+        msg.position = [y]
+        self._awaiting = True
+        self._published_ns = time.monotonic_ns()
+        self._measured_pub.publish(msg)
+        if self._truth_pub.get_subscription_count():        # off the critical path, and only if read
+            self._truth_pub.publish(names.fill(self._truth_msg, (
+                stamp.sec, stamp.nanosec, s.angle, s.velocity, s.acceleration, s.pressure_1, s.pressure_2,
+                s.load_torque, s.spool_position, s.applied_command, y)))
+        self.stats.samples += 1
+
+    def _finish(self) -> None:
+        self.finished = True
+        self._awaiting = False
+        if self._tick_timer is not None:
+            self._tick_timer.cancel()
+
+    def _on_command(self, msg: Float64) -> None:
+        now = time.monotonic_ns()
+        if not self.started:
+            return                    # nothing to answer yet
+        u = msg.data
+        if not math.isfinite(u):
+            self.stats.rejected += 1
+            self.get_logger().warning(f"rejected non-finite valve command {u!r}; holding {self._command:g} V "
+                                      f"({self.stats.rejected} rejected so far)", throttle_duration_sec=1.0)
+            u = self._command
+        if not self._awaiting:
+            # A second command within one sample: it acts from the start of the next sample.
+            self.stats.extra += 1
+            self._command = u
+            return
+        self._awaiting = False
+        self.stats.answers += 1
+        self.stats.in_time += 1
+        self.stats.latency_ns.append(now - self._published_ns)
+        if self.lockstep:
+            self._advance(u, self._timing.computation_delay)
+            self._k += 1
+            self._publish_sample()
+        else:
+            # Integrate the sample now that its input is known; the next tick only publishes.
+            delay = min(max((now - self._tick_ns) * 1e-9, 0.0), self._timing.sample_period)
+            self._advance(u, delay)
+
+    def _on_tick(self) -> None:
+        now = time.monotonic_ns()
+        self.stats.period_ns.append(now - self._tick_ns)
+        self._tick_ns = now
+        if self._awaiting:            # no answer: the sample runs with the last command
+            self.stats.late += 1
+            self._advance(self._command, 0.0)
+        self._k += 1
+        self._publish_sample()
+
+    def _on_watchdog(self) -> None:
+        if not self.started:
+            if self._autostart and self.connected():
+                self.get_logger().info("lock-step: filter and controller connected, starting at t = 0")
+                self.start()
+            return
+        if self._awaiting and not self.finished:
+            waited = (time.monotonic_ns() - self._published_ns) * 1e-9
+            if waited > self._local.lockstep_timeout:
+                self.stats.timeouts += 1
+                self.get_logger().warning(
+                    f"lock-step: no command for sample {self._k} within {self._local.lockstep_timeout:g} s; "
+                    f"proceeding with {self._command:g} V ({self.stats.timeouts} timeouts so far)",
+                    throttle_duration_sec=5.0)
+                self._awaiting = False
+                self._advance(self._command, self._timing.computation_delay)
+                self._k += 1
+                self._publish_sample()
+
+    def _publish_diagnostics(self) -> None:
+        period = self._timing.sample_period
+        summary = self.stats.summary(period, last=int(self._local.diagnostics_period / period) + 1)
+        level = DiagnosticStatus.OK
+        message = "loop ok"
+        if self.stats.late or self.stats.timeouts or self.stats.rejected:
+            level = DiagnosticStatus.WARN
+            message = "late answers, timeouts or rejected commands"
+        if not self.started:
+            message = "waiting for filter and controller" if self.lockstep else "not started"
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: loop", message=message,
+                                  hardware_id="circhyd_ros simulated actuator",
+                                  values=[KeyValue(key=k, value=f"{v:g}") for k, v in summary.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(array)
+
+
+def main(args=None) -> int:
+    """Entry point of ``plant_sim``."""
+    return run_node(PlantSimulator, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

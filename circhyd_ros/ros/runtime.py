@@ -1,0 +1,84 @@
+"""Executors, deadline spin loops and the ``main()`` shared by the node executables.
+
+Facts about this rclpy (Jazzy) that shape the helpers: ``rclpy.experimental.EventsExecutor`` is
+much faster than the classic executors but its ``spin*()`` calls without a timeout never run a
+callback, and ``spin_until_future_complete`` leaks on long runs; so everything here spins with
+``spin_once(timeout_sec=...)`` in deadline loops.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import (Executor, ExternalShutdownException, MultiThreadedExecutor,
+                             SingleThreadedExecutor)
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+from ..core.params import ParameterError
+
+EXECUTORS = ("events", "single", "multi")
+
+#: Longest a single spin_once waits, so that shutdown and predicates are seen promptly.
+SPIN_SLICE = 0.1
+
+
+def make_executor(kind: str = "events", context: Context | None = None) -> Executor:
+    """``events`` (EventsExecutor, the default), ``single`` or ``multi`` on ``context``."""
+    if kind == "events":
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    if kind == "multi":
+        return MultiThreadedExecutor(context=context)
+    raise ValueError(f"unknown executor {kind!r}; choose one of {', '.join(EXECUTORS)}")
+
+
+def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float,
+               slice_sec: float = 0.01) -> bool:
+    """Spin until ``predicate()`` holds or ``timeout`` s pass; whether it holds."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            return predicate()
+        executor.spin_once(timeout_sec=min(slice_sec, remaining))
+    return True
+
+
+def spin_forever(executor: Executor, context: Context | None = None) -> None:
+    """Spin until the context shuts down (Ctrl-C), with finite spin_once timeouts."""
+    ctx = context or rclpy.get_default_context()
+    while ctx.ok():
+        executor.spin_once(timeout_sec=SPIN_SLICE)
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """``main()`` of a node executable in the demo_nodes_py style; the process exit code.
+
+    Initializes rclpy with ``args``, builds the node (a parameter error is logged and gives exit
+    code 2), spins it with an EventsExecutor until Ctrl-C or shutdown, then destroys it.
+    """
+    rclpy.init(args=args)
+    node = None
+    executor = None
+    try:
+        try:
+            node = factory()
+        except ParameterError as exc:
+            rclpy.logging.get_logger("circhyd_ros").fatal(str(exc))
+            return 2
+        executor = make_executor("events")
+        executor.add_node(node)
+        spin_forever(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

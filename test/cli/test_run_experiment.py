@@ -1,0 +1,77 @@
+"""run_experiment: options, outputs and errors (pure-core engine)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from circhyd_ros.cli.run_experiment import main
+from circhyd_ros.core.closed_loop import simulate
+from circhyd_ros.core.config_files import experiment_from_files
+
+REQUIRED = ("max_abs_error_deg", "rms_error_deg", "rms_u_v", "max_abs_u_v", "saturation_fraction",
+            "chattering_v_per_step", "phi_hat_final", "controller", "payload_kg", "duration_s")
+
+
+def test_writes_metrics_equal_to_the_core_run(tmp_path, capsys):
+    rc = main(["--controller", "asmc", "--payload-kg", "10", "--duration", "2", "--seed", "7",
+               "--output", str(tmp_path), "--quiet"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "max |e|" in out and "asmc" in out
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    for key in REQUIRED:
+        assert key in metrics
+    assert metrics["controller"] == "asmc" and metrics["payload_kg"] == 10.0 and metrics["duration_s"] == 2.0
+    assert len(metrics["phi_hat_final"]) == 3
+    expected = simulate(experiment_from_files([], duration=2.0, law="asmc", payload_kg=10.0, seed=7)).metrics
+    assert metrics["max_abs_error_deg"] == pytest.approx(expected["max_abs_error_deg"], rel=1e-12)
+    series = np.load(tmp_path / "timeseries.npz")
+    assert series["command"].shape == (2000,)
+
+
+def test_seed_changes_the_noise(tmp_path):
+    a = simulate(experiment_from_files([], duration=0.5, seed=1))
+    b = simulate(experiment_from_files([], duration=0.5, seed=2))
+    assert not np.array_equal(a["measured_angle"], b["measured_angle"])
+
+
+def test_params_file_is_applied(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("controller:\n  ros__parameters:\n    law: pid\n    pid: {kp: 3.0}\n")
+    config = experiment_from_files([f])
+    assert config.law == "pid" and config.controller_params.kp == 3.0
+
+
+@pytest.mark.parametrize("content, message", [
+    ("controller:\n  ros__parameters:\n    pid: {kpp: 3.0}\n", "unknown parameter"),
+    ("controller:\n  ros__parameters:\n    pid: {kp: -3.0}\n", "kp"),
+    ("controller:\n  ros__parameters:\n    pid: {kp: fast}\n", "kp must be a number"),
+    ("{[ not yaml", "not readable YAML"),
+])
+def test_bad_params_file_is_a_clear_error(tmp_path, capsys, content, message):
+    f = tmp_path / "bad.yaml"
+    f.write_text(content)
+    assert main(["--params-file", str(f), "--duration", "0.1", "--quiet"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_missing_params_file(capsys):
+    assert main(["--params-file", "/nonexistent/x.yaml", "--quiet"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["--duration", "-1"], ["--duration", "nan"], ["--payload-kg", "-2"],
+                                  ["--realtime"], ["--controller", "lqr"]])
+def test_bad_options_exit_2(argv):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+
+
+def test_unwritable_output_is_a_clear_error(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["--duration", "0.1", "--output", str(blocker / "sub"), "--quiet"]) == 1
+    assert "cannot write" in capsys.readouterr().err

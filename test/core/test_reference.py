@@ -1,0 +1,130 @@
+"""Desired trajectories and their analytic derivatives (Assumption 1)."""
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+from circhyd_ros.core.params import ReferenceParameters
+from circhyd_ros.core.reference import DEG, FourierSeries, SmoothStep, SumOfSines, trajectory_from_params
+
+KINDS = {
+    "sine": ReferenceParameters(kind="sine", amplitude_deg=20.0, frequency_hz=0.25, offset_deg=3.0),
+    "step": ReferenceParameters(kind="step", step_from_deg=-5.0, step_to_deg=25.0, step_start=1.0,
+                                step_duration=0.8, offset_deg=2.0),
+    "gait": ReferenceParameters(kind="gait", gait_period=1.1, gait_scale=1.0, offset_deg=-1.0),
+    "sines": ReferenceParameters(kind="sines", sines_amplitudes_deg=(10.0, 5.0, 1.0),
+                                 sines_frequencies_hz=(0.2, 0.7, 3.0), sines_phases=(0.0, 1.0, -2.0)),
+}
+H = 1.0e-4
+
+
+def derivatives(sample):
+    return (sample.angle, sample.velocity, sample.acceleration, sample.jerk)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_analytic_derivatives_match_central_differences(kind):
+    """Each derivative against the central difference of the one below it.
+
+    The truncation error is h^2/6 times the next-but-one derivative and the rounding error
+    about 1e-16 |f| / h; with h = 1e-4 s both are below 1e-6 of the derivative's scale here.
+    """
+    p = KINDS[kind]
+    traj = trajectory_from_params(p)
+    rng = random.Random(1)
+    times = [rng.uniform(0.0, 10.0) for _ in range(300)]
+    if kind == "step":   # keep clear of the two knots (checked separately)
+        times = [t for t in times if min(abs(t - 1.0), abs(t - 1.8)) > 3 * H]
+        times += [1.0 + 0.8 * k / 50 for k in range(1, 50)]
+    scale = [max(abs(derivatives(traj.sample(t))[n]) for t in times) for n in range(4)]
+    assert min(scale) > 0.0
+    for t in times:
+        lo, hi, mid = derivatives(traj.sample(t - H)), derivatives(traj.sample(t + H)), derivatives(traj.sample(t))
+        for n in range(3):
+            fd = (hi[n] - lo[n]) / (2 * H)
+            assert fd == pytest.approx(mid[n + 1], abs=1e-6 * (1.0 + scale[n + 1])), (kind, t, n + 1)
+
+
+def test_the_papers_sine():
+    """x_d = 20 sin(pi t / 2) degrees of Sec. IV-B, in radians, with its derivatives."""
+    traj = trajectory_from_params(ReferenceParameters(kind="sine", amplitude_deg=20.0, frequency_hz=0.25,
+                                                      offset_deg=0.0))
+    a, w = 20.0 * math.pi / 180.0, math.pi / 2.0
+    for t in [0.0, 0.3, 1.0, 2.5, 7.7, 40.0]:
+        s = traj.sample(t)
+        assert s.angle == pytest.approx(a * math.sin(w * t), abs=1e-15)
+        assert s.velocity == pytest.approx(a * w * math.cos(w * t), abs=1e-14)
+        assert s.acceleration == pytest.approx(-a * w ** 2 * math.sin(w * t), abs=1e-14)
+        assert s.jerk == pytest.approx(-a * w ** 3 * math.cos(w * t), abs=1e-14)
+    assert traj.sample(1.0).angle == pytest.approx(20.0 * DEG)
+
+
+def test_smooth_step_reaches_the_target_and_is_c3_at_both_ends():
+    step = SmoothStep(start=0.1, end=0.5, t0=2.0, duration=0.5)
+    before, after = step.sample(1.0), step.sample(2.5 + 1e-9)
+    assert derivatives(before) == (0.1, 0.0, 0.0, 0.0)
+    assert derivatives(after) == (0.5, 0.0, 0.0, 0.0)
+    assert derivatives(step.sample(100.0)) == (0.5, 0.0, 0.0, 0.0)
+    for eps in (1e-3, 1e-5):
+        # s(tau) = 35 tau^4 - ...: velocity ~ tau^3, acceleration ~ tau^2, jerk ~ tau at both ends.
+        tau = eps / 0.5
+        for t, target in ((2.0 + eps, 0.1), (2.5 - eps, 0.5)):
+            s = step.sample(t)
+            assert s.angle == pytest.approx(target, abs=0.4 * 35 * tau ** 4 * 1.01 + 1e-14)
+            assert abs(s.velocity) <= 0.4 * 140 * tau ** 3 / 0.5 * 1.01
+            assert abs(s.acceleration) <= 0.4 * 420 * tau ** 2 / 0.5 ** 2 * 1.01
+            assert abs(s.jerk) <= 0.4 * 840 * tau / 0.5 ** 3 * 1.01
+    mid = step.sample(2.25)
+    assert mid.angle == pytest.approx(0.3)                       # symmetric about its middle
+    assert mid.velocity == pytest.approx(0.4 * 35.0 / 16.0 / 0.5)  # s'(1/2) = 35/16
+    assert mid.acceleration == pytest.approx(0.0, abs=1e-12)
+    angles = [step.sample(2.0 + 0.5 * k / 200).angle for k in range(201)]
+    assert all(b >= a for a, b in zip(angles, angles[1:]))      # monotonic rise
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_offset_shifts_the_angle_only(kind):
+    p = KINDS[kind]
+    shifted = trajectory_from_params(p.updated({"offset_deg": p.offset_deg + 7.0}))
+    base = trajectory_from_params(p)
+    for t in [0.0, 0.5, 1.3, 2.0, 4.4]:
+        a, b = base.sample(t), shifted.sample(t)
+        assert b.angle - a.angle == pytest.approx(7.0 * DEG, abs=1e-12)
+        assert (b.velocity, b.acceleration, b.jerk) == pytest.approx((a.velocity, a.acceleration, a.jerk), abs=1e-12)
+
+
+def test_gait_is_periodic_and_hip_like():
+    p = KINDS["gait"].updated({"offset_deg": 0.0})
+    traj = trajectory_from_params(p)
+    ts = [p.gait_period * k / 400 for k in range(400)]
+    for t in ts[::20]:
+        assert derivatives(traj.sample(t + 3 * p.gait_period)) == pytest.approx(derivatives(traj.sample(t)), abs=1e-9)
+    angles = [traj.sample(t).angle / DEG for t in ts]
+    assert 20.0 < max(angles) < 30.0 and -15.0 < min(angles) < -5.0    # "about -10..+25 deg"
+
+
+def test_sum_of_sines_is_the_sum():
+    traj = trajectory_from_params(KINDS["sines"])
+    for t in [0.0, 0.37, 1.9]:
+        expected = sum(a * DEG * math.sin(2 * math.pi * f * t + ph)
+                       for a, f, ph in zip((10.0, 5.0, 1.0), (0.2, 0.7, 3.0), (0.0, 1.0, -2.0)))
+        assert traj.sample(t).angle == pytest.approx(expected, abs=1e-14)
+
+
+def test_fourier_series_derivatives_by_hand():
+    f = FourierSeries(mean=0.1, cosines=[0.2], sines=[0.3], period=2.0)
+    w, t = math.pi, 0.4
+    s = f.sample(t)
+    assert s.angle == pytest.approx(0.1 + 0.2 * math.cos(w * t) + 0.3 * math.sin(w * t))
+    assert s.jerk == pytest.approx(w ** 3 * (0.2 * math.sin(w * t) - 0.3 * math.cos(w * t)))
+
+
+def test_bad_trajectories_are_rejected():
+    with pytest.raises(ValueError, match="equal length"):
+        SumOfSines([1.0], [1.0, 2.0], [0.0])
+    with pytest.raises(ValueError, match="duration must be positive"):
+        SmoothStep(0.0, 1.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="unknown trajectory kind"):
+        trajectory_from_params(ReferenceParameters(kind="square"))

@@ -1,0 +1,168 @@
+"""The graph: lock-step equivalence with the pure core, topics and stamps, reset, namespaces, robustness."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
+
+from circhyd_ros.core.closed_loop import SERIES, ExperimentConfig, default_controller_parameters, simulate
+from circhyd_ros.core.params import FilterParameters, ReferenceParameters, SmcParameters
+from circhyd_ros.ros import interfaces as names
+from circhyd_ros.ros.controller_node import ControllerNode
+from circhyd_ros.ros.filter_node import AngleFilter
+from circhyd_ros.ros.graph import run_graph
+from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME
+from circhyd_ros.ros.plant_node import PlantSimulator
+
+LOCKSTEP = [Parameter("lockstep", value=True)]
+SIM_TIME = [Parameter("use_sim_time", value=True)]
+
+
+@pytest.mark.parametrize("law, duration", [("afsmc", 1.5), ("pid", 0.5)])
+def test_lockstep_reproduces_the_pure_core(law, duration):
+    config = ExperimentConfig(law=law, duration=duration)
+    core = simulate(config)
+    graph = run_graph(config)
+    for name in SERIES:
+        np.testing.assert_allclose(graph[name], core[name], rtol=1e-12, atol=1e-15, err_msg=name, equal_nan=True)
+    assert graph.metrics == core.metrics
+
+
+def test_lockstep_with_other_groups():
+    smc = SmcParameters()
+    controllers = {**default_controller_parameters(), "smc": dataclasses.replace(smc, c2=0.8 * smc.c2)}
+    config = ExperimentConfig(law="smc", duration=0.4, controllers=controllers,
+                              filter=FilterParameters(method="levant"),
+                              reference=ReferenceParameters(kind="step", step_start=0.1, step_duration=0.2))
+    config = dataclasses.replace(config, plant=dataclasses.replace(config.plant, valve_limit=2.0,
+                                                                   payload_mass_kg=10.0))
+    core = simulate(config)
+    graph = run_graph(config)
+    np.testing.assert_allclose(graph["command"], core["command"], rtol=1e-12, atol=1e-15)
+    assert graph.metrics == core.metrics
+
+
+def test_realtime_graph_runs():
+    config = ExperimentConfig(duration=0.5)
+    result = run_graph(config, realtime=True)
+    stats = result.metrics["ros_graph"]
+    assert stats["samples"] == 500
+    assert stats["answers"] >= 450                     # a loaded CI machine may be late now and then
+    assert np.isfinite(result["command"][:400]).all()
+    # Same loop, only the command timing differs (measured arrival instead of the fixed delay).
+    assert result.metrics["rms_error_deg"] <= 2.0 * simulate(config).metrics["rms_error_deg"] + 0.5
+
+
+def _lockstep_graph(ros, **plant_kwargs):
+    plant = ros.add(PlantSimulator, parameter_overrides=LOCKSTEP, autostart=False, **plant_kwargs)
+    filt = ros.add(AngleFilter, parameter_overrides=SIM_TIME)
+    ctrl = ros.add(ControllerNode, parameter_overrides=SIM_TIME)
+    return plant, filt, ctrl
+
+
+def test_topics_and_stamps(ros):
+    plant, _, ctrl = _lockstep_graph(ros, max_samples=20)
+    seen: dict[str, list] = {t: [] for t in ("measured", "estimate", "command", "reference", "diag", "truth")}
+    p = ros.probe
+    qos = names.LOOP_QOS
+    subs = [p.create_subscription(JointState, names.MEASURED_JOINT_STATES, seen["measured"].append, qos),
+            p.create_subscription(JointState, names.JOINT_STATES, seen["estimate"].append, qos),
+            p.create_subscription(Float64, names.VALVE_COMMAND, seen["command"].append, qos),
+            p.create_subscription(JointState, names.REFERENCE, seen["reference"].append, qos),
+            p.create_subscription(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, seen["diag"].append, qos),
+            p.create_subscription(Float64MultiArray, names.GROUND_TRUTH, seen["truth"].append, qos)]
+    assert ros.spin_until(lambda: plant.connected() and all(s.get_publisher_count() for s in subs))
+    plant.start()
+    assert ros.spin_until(lambda: all(len(v) >= 20 for v in seen.values()))
+    stamps = [names.stamp_to_ns(m.header.stamp) for m in seen["measured"]]
+    assert stamps == [k * 1_000_000 for k in range(20)]                       # sample time, from 0
+    for topic in ("estimate", "reference"):
+        assert [names.stamp_to_ns(m.header.stamp) for m in seen[topic]] == stamps
+        assert all(list(m.name) == [DEFAULT_JOINT_NAME] for m in seen[topic])
+    est = seen["estimate"][5]
+    assert len(est.position) == len(est.velocity) == len(est.effort) == 1   # x3 in effort
+    diag = [names.decode_labelled(m) for m in seen["diag"]]
+    assert list(diag[0]) == list(names.DIAGNOSTIC_FIELDS)
+    assert [d["stamp_sec"] * 1e9 + d["stamp_nanosec"] for d in diag] == stamps
+    assert [d["command"] for d in diag] == [m.data for m in seen["command"]]
+    truth = [names.decode_labelled(m) for m in seen["truth"]]
+    assert list(truth[0]) == list(names.GROUND_TRUTH_FIELDS)
+    assert [t["measured_angle"] for t in truth] == [m.position[0] for m in seen["measured"]]
+    limit = ctrl.get_parameter("valve_limit").value
+    assert all(math.isfinite(m.data) and abs(m.data) <= limit for m in seen["command"])
+    assert plant.stats.timeouts == 0 and plant.finished
+
+
+def test_reset_service(ros):
+    plant, _, ctrl = _lockstep_graph(ros, max_samples=300)
+    client = ros.probe.create_client(Trigger, names.RESET_SERVICE)
+    assert ros.spin_until(lambda: plant.connected() and client.service_is_ready())
+    plant.start()
+    assert ros.spin_until(lambda: plant.finished, 10.0)
+    initial = ctrl.controller.params
+    assert ctrl.controller.phi_hat != [initial.phi_1_initial, initial.phi_2_initial, initial.phi_3_initial]
+    response = ros.wait(client.call_async(Trigger.Request()))
+    assert response.success and "afsmc" in response.message
+    assert ctrl.controller.phi_hat == [initial.phi_1_initial, initial.phi_2_initial, initial.phi_3_initial]
+
+
+def test_namespace_remap_moves_the_whole_graph(ros):
+    args = ["--ros-args", "-r", "__ns:=/left_hip"]
+    plant = ros.add(PlantSimulator, namespace=None, cli_args=args)
+    ros.add(AngleFilter, namespace=None, cli_args=args)
+    ctrl = ros.add(ControllerNode, namespace=None, cli_args=args)
+    assert plant.get_fully_qualified_name() == "/left_hip/plant_sim"
+    assert ros.spin_until(lambda: ctrl.updates >= 20)
+    topics = dict(plant.get_topic_names_and_types())
+    for topic in ("measured_joint_states", "joint_states", "valve_command", "reference",
+                  "controller/diagnostics", "plant/ground_truth"):
+        assert f"/left_hip/{topic}" in topics, topic
+    services = dict(plant.get_service_names_and_types())
+    assert "/left_hip/controller/reset" in services
+    assert "/left_hip/controller/set_parameters" in services
+
+
+def test_malformed_messages_are_dropped_and_counted(ros):
+    filt = ros.add(AngleFilter)
+    ctrl = ros.add(ControllerNode)
+    plant = ros.add(PlantSimulator, parameter_overrides=LOCKSTEP, autostart=False)
+    p = ros.probe
+    measured = p.create_publisher(JointState, names.MEASURED_JOINT_STATES, names.LOOP_QOS)
+    states = p.create_publisher(JointState, names.JOINT_STATES, names.LOOP_QOS)
+    command = p.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS)
+    assert ros.spin_until(lambda: measured.get_subscription_count() and states.get_subscription_count() >= 1
+                          and command.get_subscription_count())
+    for msg in (JointState(name=["other_joint"], position=[0.1]), JointState(name=[DEFAULT_JOINT_NAME]),
+                JointState(name=[DEFAULT_JOINT_NAME], position=[math.nan])):
+        measured.publish(msg)
+    for msg in (JointState(name=[DEFAULT_JOINT_NAME], position=[0.1], velocity=[0.0]),
+                JointState(name=[DEFAULT_JOINT_NAME], position=[0.1], velocity=[math.inf], effort=[0.0])):
+        states.publish(msg)
+    assert ros.spin_until(lambda: filt.dropped == 3 and ctrl.dropped == 2)
+    assert filt.updates == 0 and ctrl.updates == 0
+    plant.start()
+    command.publish(Float64(data=math.nan))
+    assert ros.spin_until(lambda: plant.stats.rejected == 1)
+    assert plant.sample_index == 1 and plant._command == 0.0    # held the last valid command
+
+
+def test_lockstep_plant_ignores_use_sim_time_for_its_own_timers(ros):
+    """A params file giving every node use_sim_time must not freeze the plant (it is the clock)."""
+    plant = ros.add(PlantSimulator, max_samples=50,
+                    parameter_overrides=LOCKSTEP + SIM_TIME)     # autostart: starts once connected
+    ros.add(AngleFilter, parameter_overrides=SIM_TIME)
+    ros.add(ControllerNode, parameter_overrides=SIM_TIME)
+    assert ros.spin_until(lambda: plant.finished, 10.0)
+    assert plant.stats.answers == 50 and plant.stats.timeouts == 0
+
+
+def test_progress_is_reported():
+    fractions = []
+    run_graph(ExperimentConfig(duration=1.2, law="pid"), progress=fractions.append)
+    assert fractions[-1] == 1.0 and fractions == sorted(fractions) and len(fractions) >= 2
