@@ -26,6 +26,11 @@ setup(
             'plant_sim = circhyd_ros.ros.plant_node:main',
             'angle_filter = circhyd_ros.ros.filter_node:main',
             'controller = circhyd_ros.ros.controller_node:main',
+            'compare = circhyd_ros.cli.compare:main',
+            'report = circhyd_ros.cli.report:main',
+            'recorder = circhyd_ros.ros.recorder_node:main',
+            'replay = circhyd_ros.ros.replay_node:main',
+            'reevaluate = circhyd_ros.cli.reevaluate:main',
         ],
     },
 )

@@ -23,6 +23,8 @@ ROSDEP_KEYS = {
 NO_ROSDEP_KEY = {
     'mcap': 'mcap',                    # MCAP container library (rosbag2 storage format)
     'mcap_ros2': 'mcap-ros2-support',  # ROS 2 CDR (de)serialisation for MCAP
+    'zstandard': 'zstandard',          # zstd chunk compression (circhyd_ros.bag reader)
+    'lz4': 'lz4',                      # lz4 chunk compression (circhyd_ros.bag reader)
 }
 
 

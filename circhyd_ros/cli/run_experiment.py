@@ -48,6 +48,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--realtime", action="store_true", help="ROS engine: wall-clock 1 kHz, not lock-step")
     parser.add_argument("--plant-model", choices=("nonlinear", "reduced"), default="nonlinear",
                         help="nonlinear plant (1)-(8) or the reduced model (9)")
+    parser.add_argument("--compression", choices=("none", "zstd", "lz4"), default="zstd",
+                        help="chunk compression of DIR/run.mcap")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration > 0):
@@ -90,10 +92,9 @@ def format_table(metrics: dict) -> str:
 
 
 def write_outputs(result: SimulationResult, directory: Path) -> list[Path]:
-    """metrics.json and timeseries.npz in ``directory`` (created)."""
+    """metrics.json and timeseries.npz in ``directory``."""
     import numpy as np
 
-    directory.mkdir(parents=True, exist_ok=True)
     metrics_path = directory / "metrics.json"
     metrics_path.write_text(json.dumps(result.metrics, indent=2, sort_keys=True) + "\n")
     series_path = directory / "timeseries.npz"
@@ -123,18 +124,34 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, ValueError) as exc:
         print(f"run_experiment: {exc}", file=sys.stderr)
         return 2
+    if args.output is not None:
+        try:
+            args.output.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            print(f"run_experiment: cannot write to {args.output}: {exc}", file=sys.stderr)
+            return 1
     label = f"{config.law} {args.engine}"
     progress = Progress(label, enabled=not args.quiet)
     started = time.perf_counter()
+    from circhyd_ros.bag import BagError
     try:
         if args.engine == "core":
             result = simulate(config, progress=progress)
+            if args.output is not None:
+                from circhyd_ros.ros.graph import recording_summary
+                from circhyd_ros.ros.series_recording import RUN_FILE, write_series_recording
+                summary = write_series_recording(result, args.output / RUN_FILE, compression=args.compression)
+                result.metrics["recording"] = recording_summary(summary)
         else:
             from circhyd_ros.ros.graph import run_graph
-            result = run_graph(config, realtime=args.realtime, progress=progress)
+            result = run_graph(config, realtime=args.realtime, progress=progress, record_dir=args.output,
+                               compression=args.compression)
     except KeyboardInterrupt:
         print("run_experiment: interrupted", file=sys.stderr)
         return 130
+    except BagError as exc:
+        print(f"run_experiment: recording failed: {exc}", file=sys.stderr)
+        return 1
     wall = time.perf_counter() - started
     result.metrics["engine"] = args.engine + (" realtime" if args.realtime else "")
     result.metrics["wall_time_s"] = wall
@@ -142,6 +159,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"({config.samples} samples in {wall:.1f} s wall time, {config.duration / wall:.1f}x real time)")
     if args.output is not None:
         try:
+            if "recording" in result.metrics:
+                rec = result.metrics["recording"]
+                print(f"wrote {rec['path']} ({rec['messages']} messages, {rec['bytes'] / 1e6:.1f} MB)")
             for path in write_outputs(result, args.output):
                 print(f"wrote {path}")
         except OSError as exc:

@@ -58,10 +58,11 @@ class ExperimentConfig:
         return int(round(self.duration / self.timing.sample_period))
 
 
-SERIES = ("time", "reference", "reference_velocity", "angle", "velocity", "acceleration", "measured_angle",
-          "x1", "x2", "x3", "command", "unsaturated", "sliding_surface", "sliding_surface_rate",
-          "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain", "equivalent", "approaching",
-          "pressure_1", "pressure_2", "load_torque")
+SERIES = ("time", "reference", "reference_velocity", "reference_acceleration", "reference_jerk",
+          "angle", "velocity", "acceleration", "measured_angle", "x1", "x2", "x3", "command", "unsaturated",
+          "error", "sliding_surface", "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3",
+          "proportional_gain", "equivalent", "approaching", "pressure_1", "pressure_2", "load_torque",
+          "spool_position", "applied_command")
 
 
 @dataclass
@@ -107,11 +108,12 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
         est = estimator.update(y)
         ref = trajectory.sample(t)
         out = controller.update(est, ref)
-        r = (t, ref.angle, ref.velocity, angle, velocity, accel, y, est.angle, est.velocity, est.acceleration,
-             out.command, out.unsaturated, out.sliding_surface, out.sliding_surface_rate,
-             out.phi_hat[0], out.phi_hat[1], out.phi_hat[2], out.proportional_gain, out.equivalent,
-             out.approaching, truth.pressure_1 if truth else math.nan, truth.pressure_2 if truth else math.nan,
-             truth.load_torque if truth else math.nan)
+        r = (t, ref.angle, ref.velocity, ref.acceleration, ref.jerk, angle, velocity, accel, y,
+             est.angle, est.velocity, est.acceleration, out.command, out.unsaturated, out.error,
+             out.sliding_surface, out.sliding_surface_rate, out.phi_hat[0], out.phi_hat[1], out.phi_hat[2],
+             out.proportional_gain, out.equivalent, out.approaching,
+             *((truth.pressure_1, truth.pressure_2, truth.load_torque, truth.spool_position,
+                truth.applied_command) if truth else (math.nan,) * 5))
         for name, value in zip(SERIES, r):
             rows[name][k] = value
         if nonlinear:
@@ -121,6 +123,11 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
         if progress is not None and (k + 1) % every == 0:
             progress((k + 1) / n)
     series = {name: np.asarray(v) for name, v in rows.items()}
+    return SimulationResult(config, series, experiment_metrics(config, series))
+
+
+def experiment_metrics(config: ExperimentConfig, series: dict[str, np.ndarray]) -> dict:
+    """:func:`~circhyd_ros.core.metrics.tracking_metrics` of a run plus what identifies it."""
     metrics = tracking_metrics(series["time"], series["reference"], series["angle"], series["command"],
                                config.plant.valve_limit)
     metrics.update({
@@ -130,4 +137,4 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
         "phi_hat_final": [float(series[f"phi_hat_{i}"][-1]) for i in (1, 2, 3)],
         "k_fs_final": float(series["proportional_gain"][-1]),
     })
-    return SimulationResult(config, series, metrics)
+    return metrics

@@ -23,9 +23,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..core.closed_loop import SERIES, ExperimentConfig, SimulationResult
+from ..core.closed_loop import SERIES, ExperimentConfig, SimulationResult, experiment_metrics
 from ..core.controllers import CONTROLLERS
-from ..core.metrics import tracking_metrics
 from ..core.params import NODE_PARAMETER_GROUPS, ParameterGroup
 from . import interfaces as names
 from .controller_node import ControllerNode
@@ -45,9 +44,8 @@ DRAIN_TIME = 0.5
 _run_ids = itertools.count()
 
 #: Series filled from plant/ground_truth and from controller/diagnostics (same element names).
-_TRUTH = ("angle", "velocity", "acceleration", "pressure_1", "pressure_2", "load_torque", "measured_angle")
-_DIAG = ("command", "unsaturated", "sliding_surface", "sliding_surface_rate", "phi_hat_1", "phi_hat_2",
-         "phi_hat_3", "proportional_gain", "equivalent", "approaching", "reference", "reference_velocity")
+_TRUTH = tuple(f for f in names.GROUND_TRUTH_FIELDS if not f.startswith("stamp_"))
+_DIAG = tuple(f for f in names.DIAGNOSTIC_FIELDS if not f.startswith("stamp_"))
 
 
 def node_overrides(config: ExperimentConfig, *, lockstep: bool) -> dict[str, list[Parameter]]:
@@ -166,9 +164,15 @@ def _spin_until_recorded(ex, context: Context, plant: PlantSimulator, recorder: 
         progress(1.0)
 
 
+def recording_summary(summary) -> dict:
+    """A RecordingSummary as plain JSON-ready values."""
+    return {"path": str(summary.path), "messages": summary.message_count, "counts": dict(summary.counts),
+            "dropped": summary.dropped, "bytes": summary.bytes, "complete": summary.complete}
+
+
 def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str = "events",
               progress: Callable[[float], None] | None = None, context: Context | None = None,
-              namespace: str | None = None) -> SimulationResult:
+              namespace: str | None = None, record_dir=None, compression: str = "none") -> SimulationResult:
     """Run ``config`` through the ROS graph in this process; the same result as ``simulate``.
 
     Parameters
@@ -188,6 +192,13 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         Namespace of the four nodes; default a unique one, so that the run never talks to
         another graph on the same ROS domain (``/clock`` is global; the graph does not read it).
 
+    record_dir:
+        Record every topic of the graph (plus ``/clock`` and ``/parameter_events``) to
+        ``record_dir/run.mcap`` with the rosbag2-compatible recorder; the metrics then hold
+        ``recording``: per-topic counts, drops, bytes.
+    compression:
+        Chunk compression of the recording: none, zstd or lz4.
+
     In real time the metrics also hold ``ros_graph``: the plant's loop statistics.
     """
     if config.plant_model != "nonlinear":
@@ -205,6 +216,8 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     common = {"context": context, "namespace": namespace, "use_global_arguments": False}
     nodes: list[Node] = []
     ex = None
+    bag = None
+    summary = None
     try:
         recorder = GraphRecorder(n, T, **common)
         nodes.append(recorder)
@@ -218,9 +231,17 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         ex = make_executor(executor, context)
         for node in nodes:
             ex.add_node(node)
+        if record_dir is not None:
+            from .recorder_node import graph_topics, run_recorder
+            bag = run_recorder(context, record_dir, namespace=namespace, compression=compression)
+            ex.add_node(bag.node)
+            bag.start()
+            bag_topics = graph_topics(namespace, lockstep=not realtime)
+
         def connected() -> bool:       # every reader of the loop sees its writer, and vice versa
             return (plant.connected() and recorder.connected() and filt.connected() and ctrl.connected()
-                    and filt.subscribers() >= 2 and ctrl.subscribers() >= 1)
+                    and filt.subscribers() >= 2 and ctrl.subscribers() >= 1
+                    and (bag is None or bag.connected(bag_topics)))
 
         if not spin_until(ex, connected, CONNECT_TIMEOUT, 0.01):
             raise RuntimeError(f"ROS graph did not connect within {CONNECT_TIMEOUT:g} s")
@@ -229,22 +250,21 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         _spin_until_recorded(ex, context, plant, recorder, realtime, progress, T)
         series = recorder.series
         stats = plant.stats.summary(T)
+        if bag is not None:
+            bag.drain(ex)
+            summary = bag.close()
     finally:
+        if bag is not None and summary is None:
+            bag.close()
         if ex is not None:
             ex.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
         if own_context:
             context.try_shutdown()
-    metrics = tracking_metrics(series["time"], series["reference"], series["angle"], series["command"],
-                               config.plant.valve_limit)
-    metrics.update({
-        "controller": config.law,
-        "payload_kg": config.plant.payload_mass_kg,
-        "duration_s": config.duration,
-        "phi_hat_final": [float(series[f"phi_hat_{i}"][-1]) for i in (1, 2, 3)],
-        "k_fs_final": float(series["proportional_gain"][-1]),
-    })
+    metrics = experiment_metrics(config, series)
+    if summary is not None:
+        metrics["recording"] = recording_summary(summary)
     if realtime:
         metrics["ros_graph"] = {**stats, "lost": int(n - min(recorder.received.values()))}
     return SimulationResult(config, series, metrics)

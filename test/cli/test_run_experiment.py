@@ -75,3 +75,26 @@ def test_unwritable_output_is_a_clear_error(tmp_path, capsys):
     blocker.write_text("")
     assert main(["--duration", "0.1", "--output", str(blocker / "sub"), "--quiet"]) == 1
     assert "cannot write" in capsys.readouterr().err
+
+
+def test_output_holds_a_recording_equal_to_the_run(tmp_path):
+    """DIR/run.mcap holds every sample of every loop topic, decoded equal to the run's series."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from circhyd_ros.bag import BagReader
+
+    assert main(["--duration", "0.5", "--output", str(tmp_path), "--quiet"]) == 0
+    reader = BagReader(tmp_path / "run.mcap")
+    counts = reader.message_counts()
+    for topic in ("/measured_joint_states", "/joint_states", "/valve_command", "/reference",
+                  "/controller/diagnostics", "/plant/ground_truth"):
+        assert counts[topic] == 500, topic
+    series = np.load(tmp_path / "timeseries.npz")
+    commands = [deserialize_message(m.data, Float64).data for m in reader.messages(["/valve_command"])]
+    assert commands == list(series["command"])
+    estimates = [deserialize_message(m.data, JointState) for m in reader.messages(["/joint_states"])]
+    assert [e.effort[0] for e in estimates] == list(series["x3"])
+    assert [e.header.stamp.nanosec for e in estimates[:3]] == [0, 1_000_000, 2_000_000]
+    assert reader.rosbag2_metadata is not None

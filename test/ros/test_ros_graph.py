@@ -34,6 +34,31 @@ def test_lockstep_reproduces_the_pure_core(law, duration):
     assert graph.metrics == core.metrics
 
 
+def test_lockstep_recording_holds_every_published_message(tmp_path):
+    """run_graph(record_dir=...) records every sample of every loop topic, equal to the run."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64
+
+    from circhyd_ros.bag import BagReader
+
+    config = ExperimentConfig(duration=0.6)
+    graph = run_graph(config, record_dir=tmp_path, compression="zstd")
+    rec = graph.metrics["recording"]
+    assert rec["complete"] and rec["dropped"] == 0
+    counts = BagReader(tmp_path / "run.mcap").message_counts()
+    assert counts == rec["counts"]
+    loop = [t for t in counts if not t.endswith(("/diagnostics", "/parameter_events")) or "controller" in t]
+    assert len(loop) == 7                                   # six loop topics and /clock
+    for topic in loop:
+        assert counts[topic] == 600, topic
+    command_topic = next(t for t in counts if t.endswith("/valve_command"))
+    recorded = [deserialize_message(m.data, Float64).data
+                for m in BagReader(tmp_path / "run.mcap").messages([command_topic])]
+    np.testing.assert_array_equal(recorded, graph["command"])
+    core = simulate(config)
+    assert {k: v for k, v in graph.metrics.items() if k != "recording"} == core.metrics
+
+
 def test_lockstep_with_other_groups():
     smc = SmcParameters()
     controllers = {**default_controller_parameters(), "smc": dataclasses.replace(smc, c2=0.8 * smc.c2)}
