@@ -164,6 +164,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"wrote {rec['path']} ({rec['messages']} messages, {rec['bytes'] / 1e6:.1f} MB)")
             for path in write_outputs(result, args.output):
                 print(f"wrote {path}")
+            if "recording" in result.metrics:
+                from circhyd_ros.report.recordings import run_figures
+                for path in run_figures(Path(result.metrics["recording"]["path"]), args.output).values():
+                    print(f"wrote {path}")
         except OSError as exc:
             print(f"run_experiment: cannot write to {args.output}: {exc}", file=sys.stderr)
             return 1

@@ -233,7 +233,9 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
             ex.add_node(node)
         if record_dir is not None:
             from .recorder_node import graph_topics, run_recorder
-            bag = run_recorder(context, record_dir, namespace=namespace, compression=compression)
+            from .series_recording import run_custom_data
+            bag = run_recorder(context, record_dir, namespace=namespace, compression=compression,
+                               custom_data=run_custom_data(config, "ros realtime" if realtime else "ros lockstep"))
             ex.add_node(bag.node)
             bag.start()
             bag_topics = graph_topics(namespace, lockstep=not realtime)

@@ -44,33 +44,15 @@ from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-MEASURED_JOINT_STATES = "measured_joint_states"
-JOINT_STATES = "joint_states"
-VALVE_COMMAND = "valve_command"
-REFERENCE = "reference"
-CONTROLLER_DIAGNOSTICS = "controller/diagnostics"
-GROUND_TRUTH = "plant/ground_truth"
-PLANT_DIAGNOSTICS = "diagnostics"
-CLOCK = "/clock"
-RESET_SERVICE = "controller/reset"
+from ..topics import (CLOCK, CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, GROUND_TRUTH,  # noqa: F401
+                      GROUND_TRUTH_FIELDS, JOINT_STATES, LOOP_TOPICS, MEASURED_JOINT_STATES,
+                      PLANT_DIAGNOSTICS, REFERENCE, RESET_SERVICE, VALVE_COMMAND)
 
 #: Reliable keep-last 10, volatile: the profile of every 1 kHz topic.
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: /clock: keep-last 1, reliable (compatible with the time source's best-effort reader).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
-
-#: Elements of ``plant/ground_truth``: the stamp of the sample, the true state at it (rad, rad/s,
-#: rad/s^2, Pa, Pa, N*m, m, V) and the A/D reading published on measured_joint_states (rad).
-GROUND_TRUTH_FIELDS = ("stamp_sec", "stamp_nanosec", "angle", "velocity", "acceleration", "pressure_1",
-                       "pressure_2", "load_torque", "spool_position", "applied_command", "measured_angle")
-#: Elements of ``controller/diagnostics``: the stamp of the sample answered, the ControlOutput
-#: (V, V, rad, rad/s^2, rad/s^3, phi_hat_1..3, V*s^2/rad, V, V) and the reference used (rad,
-#: rad/s, rad/s^2, rad/s^3).
-DIAGNOSTIC_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "error", "sliding_surface",
-                     "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
-                     "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
-                     "reference_jerk")
 
 
 def labelled_layout(fields: Sequence[str]) -> MultiArrayLayout:

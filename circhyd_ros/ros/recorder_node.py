@@ -42,6 +42,7 @@ from ..bag import qos as qos_yaml
 from ..bag.schema import message_class
 from ..bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, DEFAULT_QUEUE_SIZE, BagWriteError,
                           RecordingSummary, ThreadedBagWriter)
+from ..topics import LOOP_TOPICS, PLANT_DIAGNOSTICS
 from .runtime import make_executor
 
 NODE_NAME = "recorder"
@@ -296,8 +297,7 @@ class Recorder:
 # -- for run_experiment ----------------------------------------------------------------------
 RUN_FILE = "run.mcap"
 #: The graph's topics (relative to its namespace) a run recording must hold.
-GRAPH_TOPICS = ("measured_joint_states", "joint_states", "valve_command", "reference", "controller/diagnostics",
-                "plant/ground_truth", "diagnostics")
+GRAPH_TOPICS = LOOP_TOPICS + (PLANT_DIAGNOSTICS,)
 
 
 def graph_topics(namespace: str, *, lockstep: bool) -> list[str]:

@@ -15,11 +15,18 @@ from std_msgs.msg import Float64
 
 from ..bag import qos as qos_yaml
 from ..bag.writer import McapBagWriter, RecordingSummary
-from ..core.closed_loop import SimulationResult
+from ..core.closed_loop import ExperimentConfig, SimulationResult
 from ..core.params import DEFAULT_JOINT_NAME
 from . import interfaces as names
+from .recorder_node import RUN_FILE  # noqa: F401  (re-exported for run_experiment)
 
-RUN_FILE = "run.mcap"
+
+
+def run_custom_data(config: ExperimentConfig, engine: str) -> dict[str, str]:
+    """What identifies a run, for the recording's rosbag2 ``custom_data`` (read by ``report``)."""
+    return {"controller": config.law, "payload_kg": repr(config.plant.payload_mass_kg),
+            "valve_limit": repr(config.plant.valve_limit), "duration_s": repr(config.duration),
+            "sample_period": repr(config.timing.sample_period), "engine": engine}
 
 
 def write_series_recording(result: SimulationResult, path: str | Path, *, namespace: str = "",
@@ -29,7 +36,8 @@ def write_series_recording(result: SimulationResult, path: str | Path, *, namesp
     ns = namespace.rstrip("/")
     offered = [qos_yaml.from_rclpy(names.LOOP_QOS)]
     period_ns = names.period_ns(result.config.timing.sample_period)
-    with McapBagWriter(path, compression=compression) as bag:
+    custom_data = run_custom_data(result.config, "core")
+    with McapBagWriter(path, compression=compression, custom_data=custom_data) as bag:
         def topic(name: str, type_name: str) -> int:
             return bag.add_topic(f"{ns}/{name}", type_name, offered)
 

@@ -1,0 +1,31 @@
+"""Topic and service names and message layouts of the circhyd_ros graph (pure: no rclpy).
+
+The ROS nodes (:mod:`circhyd_ros.ros.interfaces`, which adds the QoS profiles and message
+helpers), the recorder and the rclpy-free report reader all take the names from here.
+"""
+from __future__ import annotations
+
+MEASURED_JOINT_STATES = "measured_joint_states"
+JOINT_STATES = "joint_states"
+VALVE_COMMAND = "valve_command"
+REFERENCE = "reference"
+CONTROLLER_DIAGNOSTICS = "controller/diagnostics"
+GROUND_TRUTH = "plant/ground_truth"
+PLANT_DIAGNOSTICS = "diagnostics"
+CLOCK = "/clock"
+RESET_SERVICE = "controller/reset"
+
+#: The 1 kHz topics of the loop.
+LOOP_TOPICS = (MEASURED_JOINT_STATES, JOINT_STATES, VALVE_COMMAND, REFERENCE, CONTROLLER_DIAGNOSTICS, GROUND_TRUTH)
+
+#: Elements of ``plant/ground_truth``: the stamp of the sample, the true state at it (rad, rad/s,
+#: rad/s^2, Pa, Pa, N*m, m, V) and the A/D reading published on measured_joint_states (rad).
+GROUND_TRUTH_FIELDS = ("stamp_sec", "stamp_nanosec", "angle", "velocity", "acceleration", "pressure_1",
+                       "pressure_2", "load_torque", "spool_position", "applied_command", "measured_angle")
+#: Elements of ``controller/diagnostics``: the stamp of the sample answered, the ControlOutput
+#: (V, V, rad, rad/s^2, rad/s^3, phi_hat_1..3, V*s^2/rad, V, V) and the reference used (rad,
+#: rad/s, rad/s^2, rad/s^3).
+DIAGNOSTIC_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "error", "sliding_surface",
+                     "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
+                     "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
+                     "reference_jerk")
