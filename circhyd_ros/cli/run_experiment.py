@@ -17,17 +17,9 @@ from pathlib import Path
 from circhyd_ros.core.closed_loop import SimulationResult, simulate
 from circhyd_ros.core.config_files import experiment_from_files
 from circhyd_ros.core.controllers import CONTROLLERS
+from circhyd_ros.core.metrics import METRIC_ROWS
 from circhyd_ros.core.params import ParameterError
 
-TABLE_ROWS = (
-    ("max_abs_error_deg", "max |e|", "deg"),
-    ("rms_error_deg", "RMS e", "deg"),
-    ("iae_deg_s", "IAE", "deg*s"),
-    ("rms_u_v", "RMS u", "V"),
-    ("max_abs_u_v", "max |u|", "V"),
-    ("saturation_fraction", "saturated", "fraction"),
-    ("chattering_v_per_step", "chattering", "V/step"),
-)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -84,7 +76,7 @@ def format_table(metrics: dict) -> str:
     head = (f"controller {metrics['controller']}, payload {metrics['payload_kg']:g} kg, "
             f"{metrics['duration_s']:g} s, metrics over t >= {metrics['window_start_s']:g} s")
     lines = [head, "-" * len(head)]
-    for key, label, unit in TABLE_ROWS:
+    for key, label, unit in METRIC_ROWS:
         lines.append(f"{label:<12} {metrics[key]:>12.5g}  {unit}")
     phi = ", ".join(f"{v:.4g}" for v in metrics["phi_hat_final"])
     lines.append(f"{'phi_hat end':<12} [{phi}]")

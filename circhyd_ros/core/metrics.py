@@ -8,6 +8,17 @@ import numpy as np
 
 DEG_PER_RAD = 180.0 / math.pi
 
+#: The figures of :func:`tracking_metrics` as tables print them: key, label, unit.
+METRIC_ROWS = (
+    ("max_abs_error_deg", "max |e|", "deg"),
+    ("rms_error_deg", "RMS e", "deg"),
+    ("iae_deg_s", "IAE", "deg*s"),
+    ("rms_u_v", "RMS u", "V"),
+    ("max_abs_u_v", "max |u|", "V"),
+    ("saturation_fraction", "saturated", "fraction"),
+    ("chattering_v_per_step", "chattering", "V/step"),
+)
+
 
 def evaluation_start(duration: float) -> float:
     """Start of the evaluation window: 20 s (the paper's "after 20 seconds"), or half of a shorter run."""

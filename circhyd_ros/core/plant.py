@@ -69,17 +69,16 @@ class PlantState:
     applied_command: float
 
 
-class NonlinearPlant:
-    """Eqs (1)-(8) integrated sample by sample; see the module docstring."""
+class SampledPlant:
+    """What both plant models share: parameters, sample clock, input saturation and timing."""
 
-    # State vector: angle, velocity, P1, P2, spool position, spool velocity.
+    _x: list
+    _t: float
+
     def __init__(self, params: PlantParameters | None = None, timing: TimingParameters | None = None):
         self._params = (params or PlantParameters()).validated()
         self._timing = (timing or TimingParameters()).validated()
-        self._compile()
-        self.reset()
 
-    # -- configuration -------------------------------------------------------------------
     @property
     def params(self) -> PlantParameters:
         return self._params
@@ -88,6 +87,39 @@ class NonlinearPlant:
     def timing(self) -> TimingParameters:
         return self._timing
 
+    @property
+    def time(self) -> float:
+        return self._t
+
+    @property
+    def angle(self) -> float:
+        return self._x[0]
+
+    def _saturated(self, command: float) -> float:
+        """The valve input of (8): finite (else ValueError), clamped to the valve limit."""
+        command = float(command)
+        if not math.isfinite(command):
+            raise ValueError(f"valve command must be finite (got {command!r})")
+        limit = self._params.valve_limit
+        return min(max(command, -limit), limit)
+
+    def _switch_substep(self, delay: float | None, substeps: int) -> int:
+        """Index of the sub-step at which a command ``delay`` s into the sample takes over."""
+        if delay is None:
+            delay = self._timing.computation_delay
+        return min(max(int(round(delay * substeps / self._timing.sample_period)), 0), substeps)
+
+
+class NonlinearPlant(SampledPlant):
+    """Eqs (1)-(8) integrated sample by sample; see the module docstring."""
+
+    # State vector: angle, velocity, P1, P2, spool position, spool velocity.
+    def __init__(self, params: PlantParameters | None = None, timing: TimingParameters | None = None):
+        super().__init__(params, timing)
+        self._compile()
+        self.reset()
+
+    # -- configuration -------------------------------------------------------------------
     def set_params(self, params: PlantParameters) -> None:
         """Apply new parameters between two samples, keeping the physical state."""
         self._params = params.validated()
@@ -115,7 +147,6 @@ class NonlinearPlant:
             2.0 * p.servo_valve_damping * 2.0 * math.pi * p.servo_valve_bandwidth_hz,
         )
         self._friction_on = p.coulomb_friction > 0.0 or p.static_friction > 0.0
-        self._h = self._timing.sample_period / p.substeps
 
     # -- state ---------------------------------------------------------------------------
     def reset(self, angle: float | None = None) -> None:
@@ -137,14 +168,6 @@ class NonlinearPlant:
         self._x = [theta, 0.0, p1, p2, 0.0, 0.0]
         self._t = 0.0
         self._u = 0.0
-
-    @property
-    def time(self) -> float:
-        return self._t
-
-    @property
-    def angle(self) -> float:
-        return self._x[0]
 
     def state(self) -> PlantState:
         """Ground truth at the current instant."""
@@ -272,18 +295,13 @@ class NonlinearPlant:
         h lambda <= 2 at every sub-step it visits (at a saturated valve against an end stop,
         several hundred per ms); otherwise the pressures would oscillate between the clamps.
         """
-        limit = self._params.valve_limit
-        if not math.isfinite(command):
-            raise ValueError(f"valve command must be finite (got {command!r})")
-        command = min(max(command, -limit), limit)
+        command = self._saturated(command)
         T = self._timing.sample_period
-        if delay is None:
-            delay = self._timing.computation_delay
         n = self._params.substeps
         check = 0.5 * self._stiffness_bound(command) * T > n   # else no sub-step can be unstable
         while True:
             h = T / n
-            switch = min(max(int(round(delay / h)), 0), n)
+            switch = self._switch_substep(delay, n)
             x, t, u, lam = self._x, self._t, self._u, 0.0
             for i in range(n):
                 if i == switch:
@@ -302,7 +320,7 @@ class NonlinearPlant:
         return self.state()
 
 
-class ReducedPlant:
+class ReducedPlant(SampledPlant):
     """The reduced third-order model (9): phi_1 dx3 = -phi_2 x2 - phi_3 x3 + u - d_t.
 
     Same stepping interface as :class:`NonlinearPlant`; d_t comes from the same load torque
@@ -311,33 +329,16 @@ class ReducedPlant:
 
     def __init__(self, params: PlantParameters | None = None, timing: TimingParameters | None = None,
                  *, phi: GeneralizedParameters | None = None, disturbance: bool = True):
-        self._params = (params or PlantParameters()).validated()
-        self._timing = (timing or TimingParameters()).validated()
+        super().__init__(params, timing)
         self.phi = phi or generalized_parameters(self._params)
         self._disturbance = disturbance
         self._h = self._timing.sample_period / self._params.substeps
         self.reset()
 
-    @property
-    def params(self) -> PlantParameters:
-        return self._params
-
-    @property
-    def timing(self) -> TimingParameters:
-        return self._timing
-
     def reset(self, angle: float | None = None) -> None:
         self._x = [self._params.initial_angle if angle is None else float(angle), 0.0, 0.0]
         self._t = 0.0
         self._u = 0.0
-
-    @property
-    def time(self) -> float:
-        return self._t
-
-    @property
-    def angle(self) -> float:
-        return self._x[0]
 
     @property
     def states(self) -> tuple[float, float, float]:
@@ -361,14 +362,9 @@ class ReducedPlant:
 
     def step(self, command: float, delay: float | None = None) -> tuple[float, float, float]:
         """Advance one sample, with the same input timing as :meth:`NonlinearPlant.step`."""
-        limit = self._params.valve_limit
-        command = float(command)
-        if not math.isfinite(command):
-            raise ValueError(f"valve command must be finite (got {command!r})")
-        command = min(max(command, -limit), limit)
+        command = self._saturated(command)
         n = self._params.substeps
-        switch = min(max(int(round((self._timing.computation_delay if delay is None else delay)
-                                   / self._h)), 0), n)
+        switch = self._switch_substep(delay, n)
         f, h, x, t = self._derivatives, self._h, self._x, self._t
         for i in range(n):
             if i == switch:

@@ -19,9 +19,7 @@ with ``jobs > 1`` it must be picklable (a module-level function).
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import json
 import math
 import os
@@ -31,6 +29,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
+
+from .formatting import csv_text, json_safe
 
 LAWS = ("pid", "smc", "asmc", "afsmc")
 GAIN_SETS = ("tuned", "paper")
@@ -346,24 +346,8 @@ def comparison_markdown(outcomes: Sequence[RunOutcome], title: str = "Controller
 
 def comparison_csv(outcomes: Sequence[RunOutcome]) -> str:
     """One CSV row per run (:data:`CSV_COLUMNS`)."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=CSV_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    for o in outcomes:
-        writer.writerow({k: ("" if v is None else v) for k, v in o.row().items()})
-    return buffer.getvalue()
+    return csv_text((o.row() for o in outcomes), CSV_COLUMNS)
 
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        return _json_safe(value.item())
-    return value
 
 
 def case_figures(outcomes: Sequence[RunOutcome], gains: str = "tuned") -> dict[int, Any]:
@@ -401,7 +385,7 @@ def write_comparison(outcomes: Sequence[RunOutcome], output_dir: str | Path) -> 
                "params_files": list(o.spec.params_files), "status": o.status, "note": o.note,
                "stopped_at_s": o.stopped_at_s, "wall_time_s": o.wall_s, "recording": o.recording,
                "paper_reported": PAPER_REPORTED.get((o.spec.case, o.spec.law)), "metrics": o.metrics}
-        path.write_text(json.dumps(_json_safe(doc), indent=2, sort_keys=True) + "\n")
+        path.write_text(json.dumps(json_safe(doc), indent=2, sort_keys=True) + "\n")
         written.append(path)
     for gains, suffix in (("tuned", ""), ("paper", "_paper_gains")):
         for case, fig in case_figures(outcomes, gains).items():

@@ -7,8 +7,6 @@
 """
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -17,19 +15,13 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..core.metrics import METRIC_ROWS
+from .formatting import csv_text, json_safe
+
 from .plots import adaptation_figure, comparison_figure, save_png, tracking_figure
 from .series import Recording, RecordingError, recording_metrics, series_from_recording
 
 ADAPTATION_SERIES = ("phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain")
-METRIC_ROWS = (
-    ("max_abs_error_deg", "max |e|", "deg"),
-    ("rms_error_deg", "RMS e", "deg"),
-    ("iae_deg_s", "IAE", "deg*s"),
-    ("rms_u_v", "RMS u", "V"),
-    ("max_abs_u_v", "max |u|", "V"),
-    ("saturation_fraction", "saturated", "fraction"),
-    ("chattering_v_per_step", "chattering", "V/step"),
-)
 CSV_COLUMNS = ("label", "file", "controller", "angle_source", "duration_s", "window_start_s", "samples",
                "samples_missing", "max_abs_error_deg", "rms_error_deg", "iae_deg_s", "rms_u_v", "max_abs_u_v",
                "chattering_v_per_step", "saturation_percent", "phi_hat_1_final", "phi_hat_2_final",
@@ -57,7 +49,7 @@ def run_figures(source: str | Path | Mapping[str, Any], output_dir: str | Path, 
         title = _title(series)
     written = {"tracking": save_png(tracking_figure(series, title), out / "tracking.png")}
     if has_adaptation(series):
-        written["adaptation"] = save_png(adaptation_figure(series, title and f"{title}: parameter estimates "
+        written["adaptation"] = save_png(adaptation_figure(series, title and f"{title}\nparameter estimates "
                                                                              f"and proportional gain"),
                                          out / "adaptation.png")
     return written
@@ -145,24 +137,8 @@ def comparison_table(reports: Sequence[RecordingReport]) -> str:
 
 
 def comparison_csv(reports: Sequence[RecordingReport]) -> str:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=CSV_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    for r in reports:
-        writer.writerow({k: ("" if v is None else v) for k, v in r.row().items()})
-    return buffer.getvalue()
+    return csv_text((r.row() for r in reports), CSV_COLUMNS)
 
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        return _json_safe(value.item())
-    return value
 
 
 def _unique_dirs(paths: Sequence[Path]) -> list[str]:
@@ -189,7 +165,7 @@ def report_recording(path: str | Path, output_dir: str | Path, *, label: str | N
     out = Path(output_dir)
     report.files = run_figures(series, out, title=f"{report.label}" if label else None)
     metrics_path = out / "metrics.json"
-    metrics_path.write_text(json.dumps(_json_safe(metrics), indent=2, sort_keys=True) + "\n")
+    metrics_path.write_text(json.dumps(json_safe(metrics), indent=2, sort_keys=True) + "\n")
     report.files["metrics"] = metrics_path
     return report
 
