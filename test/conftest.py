@@ -47,6 +47,33 @@ if sys.path[:1] != [str(REPO_ROOT)]:
     sys.path.insert(0, str(REPO_ROOT))
 
 
+def shared_dir() -> Path:
+    """The project's read-only ``shared/`` folder: ``CIRCHYD_SHARED_DIR``, else beside the repository.
+
+    The tests that read the rosbag2-written MCAP there fail (never skip) when it is missing.
+    """
+    override = os.environ.get('CIRCHYD_SHARED_DIR', '').strip()
+    return Path(override) if override else REPO_ROOT.parent / 'shared'
+
+
+def shared_rosbag2_file() -> Path:
+    """``shared/rosbag2/only_topics.mcap``, written by rosbag2 itself (see its README there)."""
+    path = shared_dir() / 'rosbag2' / 'only_topics.mcap'
+    if not path.is_file():
+        pytest.fail(f'{path} is missing: the rosbag2 compatibility tests need the shared/ folder beside '
+                    f'the repository (or CIRCHYD_SHARED_DIR pointing at it)')
+    return path
+
+
+import pytest  # noqa: E402  (after the environment is set)
+
+
+@pytest.fixture
+def shared_bag() -> Path:
+    """The rosbag2-written MCAP of shared/ (fails, never skips, when it is missing)."""
+    return shared_rosbag2_file()
+
+
 def pytest_report_header(config):
     return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}")

@@ -97,8 +97,6 @@ def _site_packages(install):
 
 
 def test_run_experiment_help(colcon_install):
-    if not (REPO_ROOT / PACKAGE / 'cli' / 'run_experiment.py').exists():
-        pytest.skip('circhyd_ros/cli/run_experiment.py is not written yet')
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join(
         [str(p) for p in _site_packages(colcon_install)]

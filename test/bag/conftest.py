@@ -12,18 +12,6 @@ from pathlib import Path
 
 import pytest
 
-SHARED_BAG = Path(__file__).resolve().parents[3] / "shared" / "rosbag2" / "only_topics.mcap"
-if not SHARED_BAG.exists():  # CI lays shared/ beside the clone as well
-    SHARED_BAG = Path(__file__).resolve().parents[2].parent / "shared" / "rosbag2" / "only_topics.mcap"
-
-
-@pytest.fixture
-def shared_bag():
-    if not SHARED_BAG.exists():
-        pytest.skip(f"{SHARED_BAG} not present")
-    return SHARED_BAG
-
-
 def to_plain(value):
     """A ROS message (rclpy class or mcap_ros2 SimpleNamespace-like) as nested plain Python."""
     if isinstance(value, (bool, int, str)) or value is None:

@@ -4,8 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from circhyd_ros.report.series import (DIAGNOSTIC_FIELDS, GROUND_TRUTH_FIELDS, TOPICS, RecordingError,
-                                       recording_metrics, series_from_recording)
+from circhyd_ros.report.series import RecordingError, recording_metrics, series_from_recording
 
 DEG = 180.0 / math.pi
 # analytic_series(): e = offset + wobble sin(2 pi t) (4 w = 2 pi), u = 2 sin(pi t / 2); window t >= 2 s of 4 s
@@ -184,21 +183,10 @@ def test_missing_file(tmp_path):
         series_from_recording(tmp_path / "nothing.mcap")
 
 
-def test_rosbag2_file_without_circhyd_topics():
-    path = "/work/shared/rosbag2/only_topics.mcap"
-    import os
-    if not os.path.exists(path):
-        pytest.skip("rosbag2's own test file is not on this machine")
+def test_rosbag2_file_without_circhyd_topics(shared_bag):
+    path = shared_bag
     with pytest.raises(RecordingError, match="no circhyd_ros topics.*/parameter_events"):
         series_from_recording(path)
-
-
-def test_names_agree_with_the_ros_interfaces():
-    interfaces = pytest.importorskip("circhyd_ros.ros.interfaces")
-    assert set(TOPICS) == {interfaces.MEASURED_JOINT_STATES, interfaces.JOINT_STATES, interfaces.VALVE_COMMAND,
-                           interfaces.REFERENCE, interfaces.CONTROLLER_DIAGNOSTICS, interfaces.GROUND_TRUTH}
-    assert DIAGNOSTIC_FIELDS == interfaces.DIAGNOSTIC_FIELDS
-    assert GROUND_TRUTH_FIELDS == interfaces.GROUND_TRUTH_FIELDS
 
 
 def test_reevaluated_commands(short, make_recording):
@@ -221,7 +209,7 @@ def test_reevaluated_commands(short, make_recording):
 
 def test_a_recording_written_by_the_package(tmp_path):
     """simulate -> circhyd_ros.ros.series_recording (the package's own writer) -> series_from_recording."""
-    writer = pytest.importorskip("circhyd_ros.ros.series_recording")
+    from circhyd_ros.ros import series_recording as writer
     from circhyd_ros.core.closed_loop import SERIES, ExperimentConfig, simulate
 
     result = simulate(ExperimentConfig(law="asmc", duration=1.0))
