@@ -11,7 +11,9 @@ VALVE_COMMAND = "valve_command"
 REFERENCE = "reference"
 CONTROLLER_DIAGNOSTICS = "controller/diagnostics"
 GROUND_TRUTH = "plant/ground_truth"
-PLANT_DIAGNOSTICS = "diagnostics"
+#: Absolute (the ROS convention): every node's DiagnosticArray, whatever its namespace.
+DIAGNOSTICS = "/diagnostics"
+PLANT_DIAGNOSTICS = DIAGNOSTICS      # the former name; all three nodes report there now
 CLOCK = "/clock"
 RESET_SERVICE = "controller/reset"
 

@@ -78,6 +78,14 @@ class Controller(ABC):
     def reset(self) -> None:
         """Back to the initial state: estimates phi_hat(0), integrators and filters cleared."""
 
+    def reset_memory(self) -> None:
+        """Forget what was built from past samples and would be stale after a gap in the input.
+
+        The ROS controller calls it when estimates resume after its watchdog tripped, or after a
+        gap of more missed samples than it bridges.  Laws without a narrower rule reset fully.
+        """
+        self.reset()
+
     @abstractmethod
     def update(self, estimate: StateEstimate, reference: ReferenceSample) -> ControlOutput:
         """One control step."""
@@ -101,6 +109,11 @@ class SlidingModeController(Controller):
         p = self._params
         self.phi_hat = [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
         self._s_prev: float | None = None
+        self._s_rate = 0.0
+
+    def reset_memory(self) -> None:
+        """Clear the ds/dt backward difference and its low-pass; keep phi_hat (bounded by (21))."""
+        self._s_prev = None
         self._s_rate = 0.0
 
     def set_params(self, params: SlidingModeParameters) -> None:
@@ -154,6 +167,8 @@ class SlidingModeController(Controller):
         rates = (p.gamma_1 * psi_1, p.gamma_2 * psi_2, p.gamma_3 * psi_3)
         for i, ((lo, hi), rate) in enumerate(zip(bounds, rates)):
             value = self.phi_hat[i]
+            if not math.isfinite(rate):
+                continue                                            # never let a NaN/inf into phi_hat
             if (value >= hi and rate > 0.0) or (value <= lo and rate < 0.0):
                 continue                                            # (21): stop at the bound
             self.phi_hat[i] = min(max(value + T * rate, lo), hi)
@@ -184,6 +199,8 @@ class Afsmc(SlidingModeController):
 
     def _proportional_gain(self, s: float, s_rate: float) -> float:
         p = self._params
+        if not (math.isfinite(s) and math.isfinite(s_rate)):
+            return math.nan          # (22) is undefined there; the caller sees a non-finite command
         y = normalized_gain(s / p.sliding_surface_scale, s_rate / p.sliding_rate_scale)
         return p.gain_min + (p.gain_max - p.gain_min) * y
 
@@ -198,6 +215,10 @@ class Pid(Controller):
         self._integral = 0.0
         self._derivative = 0.0
         self._e_prev: float | None = None
+
+    def reset_memory(self) -> None:
+        """Clear the integrator and the filtered derivative with its previous error (all of the state)."""
+        self.reset()
 
     def update(self, estimate: StateEstimate, reference: ReferenceSample) -> ControlOutput:
         p = self._params

@@ -471,6 +471,24 @@ def _spec_of(group: type, name: str) -> ParameterSpec:
     return next(s for s in group.specs() if s.name == name)
 
 
+def _diagnostics_period() -> float:
+    return quantity(1.0, "Period of the node's report on /diagnostics (diagnostic_msgs/DiagnosticArray: loop rate, "
+                    "missed deadlines, rejected inputs by reason, watchdog state); 0 = no report", "s",
+                    0.0, 3600.0, read_only=True)
+
+
+#: Filter and controller: the longest run of missed samples bridged before re-initialising.
+DEFAULT_MAX_MISSED_SAMPLES = 5
+
+
+def _max_missed_samples(bridged: str, jump: str, restart: str) -> int:
+    return quantity(
+        DEFAULT_MAX_MISSED_SAMPLES, f"Stamp checks of the input: a stamp up to this many missed samples after the "
+        f"last accepted one is a gap that {bridged}; a longer jump {jump}; a stamp repeating the last (within half "
+        "a sample period) or earlier than it is dropped, unless more than this many consecutive messages are "
+        f"earlier (the source restarted: {restart})", "samples", 1, 1000)
+
+
 @dataclass(frozen=True)
 class PlantNodeParameters(ParameterGroup):
     """plant_sim's own parameters (declared without prefix; the pure core ignores them)."""
@@ -483,10 +501,15 @@ class PlantNodeParameters(ParameterGroup):
         read_only=True)
     lockstep_timeout: float = quantity(
         1.0, "Lock-step: wall time to wait for the command answering a sample before proceeding with the "
-        "last command (each timeout is counted and logged)", "s", 1.0e-3, 3600.0)
-    diagnostics_period: float = quantity(
-        1.0, "Period of the loop-timing report on diagnostics (diagnostic_msgs/DiagnosticArray); 0 = off", "s",
-        0.0, 3600.0, read_only=True)
+        "valve at null (each timeout is counted and logged)", "s", 1.0e-3, 3600.0)
+    diagnostics_period: float = _diagnostics_period()
+    invalid_command_policy: str = quantity(
+        "hold", "What a non-finite valve command (NaN, +-inf) is replaced by: hold = the last valid command, "
+        "null = 0 V; either way it is counted and does not feed the command watchdog, so a stream of them "
+        "nulls the valve after command_timeout", choices=("hold", "null"))
+    command_timeout: float = quantity(
+        0.01, "Real time: with no valid valve command for this long the valve goes to null (0 V) until "
+        "commands return (counted, reported on /diagnostics); checked at every tick", "s", 1.0e-3, 60.0)
 
 
 @dataclass(frozen=True)
@@ -494,6 +517,10 @@ class FilterNodeParameters(ParameterGroup):
     """angle_filter's own parameters (declared without prefix)."""
 
     joint_name: str = _joint_name()
+    max_missed_samples: int = _max_missed_samples(
+        "is bridged (the missed readings interpolated linearly, the estimator advanced once per sample)",
+        "re-initialises the estimator", "the estimator is re-initialised")
+    diagnostics_period: float = _diagnostics_period()
 
 
 _VALVE_LIMIT = _spec_of(PlantParameters, "valve_limit")
@@ -501,7 +528,7 @@ _VALVE_LIMIT = _spec_of(PlantParameters, "valve_limit")
 
 @dataclass(frozen=True)
 class ControllerNodeParameters(ParameterGroup):
-    """controller's own parameters (declared without prefix): the law and the output clamp."""
+    """controller's own parameters (declared without prefix): the law, the output clamp, the watchdog."""
 
     law: str = quantity("afsmc", "Control law: afsmc (25), asmc (16), smc (exponential reaching), pid",
                         choices=CONTROLLER_LAWS)
@@ -509,6 +536,17 @@ class ControllerNodeParameters(ParameterGroup):
     valve_limit: float = quantity(
         _VALVE_LIMIT.default, "Output clamp |u| <= valve_limit of the published command; set it to the "
         "plant's plant.valve_limit", _VALVE_LIMIT.unit, _VALVE_LIMIT.low, _VALVE_LIMIT.high)
+    estimate_timeout: float = quantity(
+        0.005, "Watchdog: with no valid joint_states for this long the controller publishes 0 V on "
+        "valve_command (again every half timeout) until estimates return, then resumes with the law's "
+        "sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when "
+        "use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands)", "s",
+        1.0e-3, 60.0, read_only=True)
+    max_missed_samples: int = _max_missed_samples(
+        "the law treats as consecutive samples (the reference still follows the stamp)",
+        "first clears the law's sample-to-sample memory (phi_hat kept)",
+        "the reference restarts from that stamp and the law is reset, phi_hat included")
+    diagnostics_period: float = _diagnostics_period()
 
 
 # The parameter groups each node declares, by ROS parameter prefix ("" = no prefix).

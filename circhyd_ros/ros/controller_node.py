@@ -15,6 +15,37 @@ lock-step runs deterministic and real-time runs follow the plant's sample grid. 
 ``law`` switches the law live (the new law starts from its initial state); gain changes apply
 from the next sample with the adaptive and integral state kept.  The ``controller/reset``
 service (std_srvs/Trigger) resets adaptation, integrators and filters of the running law.
+
+Bad input (counted as ``rejected.<reason>`` on ``/diagnostics`` and in
+:attr:`ControllerNode.health`, warnings throttled to one line per kind and second).  A dropped
+estimate publishes no command (the plant holds its last command for that sample; the watchdogs
+bound how long):
+
+* no ``joint_name``: dropped (``joint_missing``); position, velocity and effort not one value per
+  name: dropped (``arrays_mismatched``); a non-finite x1, x2 or x3: dropped (``non_finite``);
+* stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``); before
+  it: dropped (``stamp_backwards``), unless more than ``max_missed_samples`` consecutive estimates
+  are: the source restarted, so the reference restarts from that stamp and the law is reset
+  completely, phi_hat included (``restarts``);
+* a gap of up to ``max_missed_samples`` missed samples: the law steps once, as if consecutive, at
+  the reference of the true stamp; a longer gap clears the law's sample-to-sample memory first
+  (``history_resets``, see below); ``samples_missed`` counts the missed samples of both;
+* the law's command not finite (an absurd but finite estimate can overflow it): 0 V is
+  published, the law is reset completely (``law_non_finite``); any exception likewise
+  (``rejected.internal_error``).  Every published command is finite and within ``valve_limit``.
+
+Watchdog: a steady-clock timer (every ``estimate_timeout`` / 2, independent of the data) checks the
+age of the last accepted estimate; beyond ``estimate_timeout`` (default 5 ms) the controller
+publishes 0 V at once and at every further check (``watchdog: tripped``, level ERROR,
+``watchdog_trips``, ``null_commands``).  The first accepted estimate afterwards resumes control
+with :meth:`~circhyd_ros.core.controllers.Controller.reset_memory`: the ds/dt backward difference
+and its low-pass (sliding-mode laws), the PID integrator, derivative filter and previous error
+are cleared; phi_hat (bounded by the projection (21)) and the reference time origin are kept, so
+theta_d continues at the stamp (after a long outage the error, hence the first commands, can be
+large; they stay within ``valve_limit``).  Under ``use_sim_time`` (lock-step) the age is measured
+in sim time, which advances only when the plant does: the watchdog cannot fire while the plant
+waits for commands, only if the plant advances without estimates (it then proceeds with null).
+The watchdog arms on the first estimate (``waiting`` before: no command is published).
 """
 from __future__ import annotations
 
@@ -31,11 +62,18 @@ from ..core.differentiators import StateEstimate
 from ..core.params import NODE_PARAMETER_GROUPS, ReferenceParameters, TimingParameters
 from ..core.reference import trajectory_from_params
 from . import interfaces as names
+from .health import NodeHealth, StampSequence, Watchdog, matched, steady_clock, steady_ns
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
 
 NODE_NAME = "controller"
+
+#: Kinds of rejected estimate (``rejected.<reason>``).
+REJECT_REASONS = ("joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
+                  "internal_error")
+#: Other counted events.
+EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands")
 
 
 class ControllerNode(Node):
@@ -57,23 +95,56 @@ class ControllerNode(Node):
         self.controller = self._make(self.law)
         self._origin_ns: int | None = None
         self._last_command = 0.0
-        self.dropped = 0
-        self.non_finite = 0
         self.updates = 0
+        self.published = {names.REFERENCE: 0, names.CONTROLLER_DIAGNOSTICS: 0}
+        self._stamps = StampSequence(self._period_ns, self._local.max_missed_samples)
+        # The watchdog's time base: sim time under use_sim_time (lock-step), else the steady clock.
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.watchdog = Watchdog(self._local.estimate_timeout,
+                                 self._sim_now_ns if self._sim_time else steady_ns)
+        self.health = NodeHealth(self, input_name=names.JOINT_STATES, reasons=REJECT_REASONS, events=EVENTS,
+                                 warn_events=("history_resets", "restarts", "law_non_finite"),
+                                 period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
+                                 watchdog=self.watchdog, extra=self._diagnostic_values)
 
         qos_options = QoSOverridingOptions.with_default_policies()
         self._command_pub = self.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS,
                                                   qos_overriding_options=qos_options)
-        self._reference_pub = self.create_publisher(JointState, names.REFERENCE, names.LOOP_QOS)
-        self._diag_pub = self.create_publisher(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, names.LOOP_QOS)
+        self._reference_pub = self.create_publisher(JointState, names.REFERENCE, names.LOOP_QOS,
+                                                    qos_overriding_options=qos_options)
+        self._diag_pub = self.create_publisher(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, names.LOOP_QOS,
+                                               qos_overriding_options=qos_options)
         self._sub = self.create_subscription(JointState, names.JOINT_STATES, self._on_state, names.LOOP_QOS,
                                              qos_overriding_options=qos_options)
         self._reset_srv = self.create_service(Trigger, names.RESET_SERVICE, self._on_reset)
         self._command_msg = Float64()
         self._reference_msg = JointState(name=[self._local.joint_name])
         self._diag_msg = names.labelled_message(names.DIAGNOSTIC_FIELDS)
+        check = max(self._local.estimate_timeout / 2.0, 5.0e-4)
+        self._watchdog_timer = self.create_timer(check, self._on_watchdog, clock=steady_clock())
         self.get_logger().info(f"controller ready: law {self.law}, reference {value(ReferenceParameters).kind}, "
                                f"joint {self._local.joint_name!r}, valve limit {self._local.valve_limit:g} V")
+
+    @property
+    def dropped(self) -> int:
+        """Estimates dropped, all reasons."""
+        return self.health.dropped
+
+    @property
+    def non_finite(self) -> int:
+        """Non-finite commands of the law (replaced by 0 V)."""
+        return self.health.events["law_non_finite"]
+
+    def _sim_now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _diagnostic_values(self) -> dict[str, object]:
+        return {"law": self.law, "commands": self.updates, "subscribers": matched(self._command_pub),
+                "published.reference": self.published[names.REFERENCE],
+                "published.diagnostics": self.published[names.CONTROLLER_DIAGNOSTICS],
+                "last_command_v": self._last_command,
+                "valve_limit_v": self._local.valve_limit, "time_base": "sim" if self._sim_time else "steady",
+                "max_missed_samples": self._local.max_missed_samples}
 
     def connected(self) -> bool:
         """Whether a filter publishes joint_states to this controller."""
@@ -101,6 +172,7 @@ class ControllerNode(Node):
                 self._local = group
                 self._reference_msg.name = [group.joint_name]
                 self.controller.valve_limit = group.valve_limit
+                self._stamps.max_missed = group.max_missed_samples
         selection = changes.get(ControllerNodeParameters)
         if selection is not None and selection.law != self.law:
             self.get_logger().info(f"control law {self.law} -> {selection.law} (starts from its initial state)")
@@ -112,46 +184,79 @@ class ControllerNode(Node):
             self.controller.set_params(active)
 
     # -- loop ----------------------------------------------------------------------------
-    def _drop(self, why: str) -> None:
-        self.dropped += 1
-        self.get_logger().warning(f"dropped joint_states message: {why} ({self.dropped} dropped so far)",
-                                  throttle_duration_sec=1.0)
+    def _publish_command(self, u: float) -> None:
+        limit = self._local.valve_limit
+        u = min(max(u, -limit), limit) if math.isfinite(u) else 0.0      # belt and braces
+        self._last_command = u
+        self._command_msg.data = u
+        self._command_pub.publish(self._command_msg)
 
     def _on_state(self, msg: JointState) -> None:
+        started = self.health.begin()
+        try:
+            self._handle(msg)
+        except Exception as exc:     # the last line of defence: null the valve, restart the law
+            self.health.reject("internal_error", f"{type(exc).__name__}: {exc}; 0 V published, law reset",
+                               level="error")
+            try:
+                self.controller.reset()
+            finally:
+                self._publish_command(0.0)
+        finally:
+            self.health.end(started)
+
+    def _handle(self, msg: JointState) -> None:
         self._apply_changes()
+        health = self.health
         joint = self._local.joint_name
         i = names.joint_index(msg.name, joint)
         if i is None:
-            self._drop(f"no joint {joint!r} in {list(msg.name)!r}")
+            health.reject("joint_missing", f"no joint {joint!r} in {list(msg.name)[:8]!r}: dropped")
             return
-        if len(msg.position) <= i or len(msg.velocity) <= i or len(msg.effort) <= i:
-            self._drop(f"joint {joint!r} needs position, velocity and effort (x3)")
+        mismatch = names.array_mismatch(msg, names.JOINT_STATE_ARRAYS)
+        if mismatch is not None:
+            health.reject("arrays_mismatched", f"{mismatch} (needs position, velocity and effort = x3): dropped")
             return
-        x1, x2, x3 = msg.position[i], msg.velocity[i], msg.effort[i]
+        x1, x2, x3 = float(msg.position[i]), float(msg.velocity[i]), float(msg.effort[i])
         if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3)):
-            self._drop(f"non-finite state ({x1!r}, {x2!r}, {x3!r})")
+            health.reject("non_finite", f"non-finite state ({x1!r}, {x2!r}, {x3!r}): dropped")
             return
         stamp_ns = names.stamp_to_ns(msg.header.stamp)
-        if self._origin_ns is None or stamp_ns < self._origin_ns:
-            if self._origin_ns is not None:
-                self.get_logger().info("joint_states stamp went back in time: reference restarts, law reset")
-                self.controller.reset()
+        last_ns = self._stamps.last_ns
+        verdict, missed = self._stamps.classify(stamp_ns)
+        if verdict == "repeat":
+            health.reject("stamp_repeated", f"stamp {stamp_ns} ns repeats the last one: dropped")
+            return
+        if verdict == "backwards":
+            health.reject("stamp_backwards", f"stamp {stamp_ns} ns is {(last_ns - stamp_ns) * 1e-6:.3f} ms before "
+                                             "the last accepted one: dropped")
+            return
+        resumed = self.watchdog.feed()
+        if verdict == "first":
             self._origin_ns = stamp_ns
+        elif verdict == "restart":
+            health.event("restarts", detail=f"{names.JOINT_STATES}: stamps went back in time for more than "
+                         f"{self._stamps.max_missed} estimates (source restarted): reference restarts, law reset")
+            self._origin_ns = stamp_ns
+            self.controller.reset()
+        elif verdict == "jump" or resumed:
+            why = (f"estimates resumed after the watchdog tripped ({self.watchdog.trips} trip(s))" if resumed
+                   else f"{missed} samples missed (more than max_missed_samples = {self._stamps.max_missed})")
+            health.event("history_resets", detail=f"{why}: law memory cleared (phi_hat kept)", level="info")
+            self.controller.reset_memory()
+        if missed:
+            health.event("samples_missed", missed)
         k = round((stamp_ns - self._origin_ns) / self._period_ns)
         ref = self._trajectory.sample(k * self._timing.sample_period)
         out = self.controller.update(StateEstimate(x1, x2, x3), ref)
         u = out.command
         if not math.isfinite(u):
-            self.non_finite += 1
-            self.get_logger().error(f"{self.law} produced a non-finite command {u!r}; holding "
-                                    f"{self._last_command:g} V ({self.non_finite} so far)",
-                                    throttle_duration_sec=1.0)
-            u = self._last_command
-        limit = self._local.valve_limit
-        u = min(max(u, -limit), limit)
-        self._last_command = u
-        self._command_msg.data = u
-        self._command_pub.publish(self._command_msg)
+            health.event("law_non_finite", detail=f"{self.law} produced a non-finite command {u!r} from "
+                         f"({x1!r}, {x2!r}, {x3!r}): 0 V published, law reset", level="error")
+            self.controller.reset()
+            u = 0.0
+        self._publish_command(u)
+        u = self._last_command
         # Reference and diagnostics after the command (off the critical path), and only if read.
         if self._reference_pub.get_subscription_count():
             rmsg = self._reference_msg
@@ -160,13 +265,29 @@ class ControllerNode(Node):
             rmsg.velocity = [ref.velocity]
             rmsg.effort = [ref.acceleration]     # rad/s^2, not a torque
             self._reference_pub.publish(rmsg)
+            self.published[names.REFERENCE] += 1
         if self._diag_pub.get_subscription_count():
             stamp = msg.header.stamp
             self._diag_pub.publish(names.fill(self._diag_msg, (
                 stamp.sec, stamp.nanosec, u, out.unsaturated, out.error, out.sliding_surface,
                 out.sliding_surface_rate, out.phi_hat[0], out.phi_hat[1], out.phi_hat[2], out.proportional_gain,
                 out.equivalent, out.approaching, ref.angle, ref.velocity, ref.acceleration, ref.jerk)))
+            self.published[names.CONTROLLER_DIAGNOSTICS] += 1
         self.updates += 1
+
+    def _on_watchdog(self) -> None:
+        """The estimate watchdog (steady-clock timer): trip, and publish 0 V while tripped."""
+        try:
+            wd = self.watchdog
+            if wd.check():
+                self.health.log.error("watchdog", f"no valid {names.JOINT_STATES} for more than "
+                                      f"{self._local.estimate_timeout:g} s: publishing 0 V until estimates "
+                                      f"return ({wd.trips} trip(s) so far)")
+            if wd.tripped:
+                self._publish_command(0.0)
+                self.health.event("null_commands")
+        except Exception as exc:     # pragma: no cover - defensive
+            self.health.reject("internal_error", f"watchdog: {type(exc).__name__}: {exc}", level="error")
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.controller.reset()
@@ -174,6 +295,12 @@ class ControllerNode(Node):
         response.message = f"{self.law}: adaptation, integrators and filters reset to their initial state"
         self.get_logger().info(response.message)
         return response
+
+
+    def destroy_node(self) -> None:
+        if getattr(self, "health", None) is not None:
+            self.get_logger().info(self.health.final_line())
+        super().destroy_node()
 
 
 def main(args=None) -> int:

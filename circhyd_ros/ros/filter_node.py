@@ -1,13 +1,30 @@
 """``angle_filter``: the "stable filter and differential" between the A/D reading and the controller.
 
-Subscribes ``measured_joint_states`` and, for each reading of ``joint_name``, publishes
+Subscribes ``measured_joint_states`` and, for each accepted reading of ``joint_name``, publishes
 ``joint_states`` with the same stamp and joint name: position = x1 (rad), velocity = x2 (rad/s)
 and **effort = x3, the acceleration estimate in rad/s^2 (not a torque)**, so that one stamp covers
 all three; consumers that only read position and velocity are unaffected.
 
-Malformed readings (joint missing, empty position, non-finite value) are dropped with a
-throttled warning and counted in :attr:`AngleFilter.dropped`.  A stamp that goes back in time
-(a restarted simulation) resets the estimator.
+Bad input (each kind counted as ``rejected.<reason>`` on ``/diagnostics`` and in
+:attr:`AngleFilter.health`, warnings throttled to one line per kind and second; a dropped
+reading publishes nothing):
+
+* no ``joint_name`` in ``name``: dropped (``joint_missing``);
+* ``position`` not one value per name, or ``velocity``/``effort`` neither empty nor one per name:
+  dropped (``arrays_mismatched``);
+* non-finite position: dropped (``non_finite``);
+* stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``);
+* stamp before the last accepted one: dropped (``stamp_backwards``), unless more than
+  ``max_missed_samples`` consecutive readings are: the source restarted, the estimator is
+  re-initialised from that reading (``reinit_restart``);
+* a gap of up to ``max_missed_samples`` missed samples is bridged: the missed readings are
+  interpolated linearly so that the estimator advances once per sample (``samples_filled``);
+  a longer gap re-initialises the estimator (``reinit_gap``: angle from the reading, rates 0);
+* an estimate that is not finite (a finite but absurd reading can overflow the filter) is not
+  published; the estimator restarts from the next reading (``rejected.estimate_non_finite``);
+* any exception in the handler is caught, counted (``internal_error``) and the estimator reset.
+
+Nothing non-finite is ever published on ``joint_states``.
 """
 from __future__ import annotations
 
@@ -20,11 +37,18 @@ from sensor_msgs.msg import JointState
 from ..core.differentiators import make_differentiator
 from ..core.params import FilterParameters, TimingParameters
 from . import interfaces as names
+from .health import NodeHealth, StampSequence, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, FilterNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
 
 NODE_NAME = "angle_filter"
+
+#: Kinds of rejected reading (``rejected.<reason>``).
+REJECT_REASONS = ("joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
+                  "estimate_non_finite", "internal_error")
+#: Other counted events.
+EVENTS = ("samples_filled", "reinit_gap", "reinit_restart")
 
 
 class AngleFilter(Node):
@@ -41,9 +65,14 @@ class AngleFilter(Node):
         self._filter_params: FilterParameters = self._params.value(FilterParameters)
         self._local: FilterNodeParameters = self._params.value(FilterNodeParameters)
         self._estimator = make_differentiator(self._timing.sample_period, self._filter_params)
-        self._last_stamp_ns: int | None = None
-        self.dropped = 0
+        self._stamps = StampSequence(names.period_ns(self._timing.sample_period), self._local.max_missed_samples)
+        self._last_reading: float | None = None
         self.updates = 0
+        self.health = NodeHealth(self, input_name=names.MEASURED_JOINT_STATES, reasons=REJECT_REASONS,
+                                 events=EVENTS, warn_events=("reinit_gap", "reinit_restart"),
+                                 period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
+                                 extra=lambda: {"published": self.updates, "subscribers": matched(self._pub),
+                                                "max_missed_samples": self._local.max_missed_samples})
         qos_options = QoSOverridingOptions.with_default_policies()
         self._pub = self.create_publisher(JointState, names.JOINT_STATES, names.LOOP_QOS,
                                           qos_overriding_options=qos_options)
@@ -52,6 +81,11 @@ class AngleFilter(Node):
         self._out = JointState(name=[self._local.joint_name])
         self.get_logger().info(f"angle_filter ready: {self._filter_params.method} filter, joint "
                                f"{self._local.joint_name!r}")
+
+    @property
+    def dropped(self) -> int:
+        """Readings dropped, all reasons."""
+        return self.health.dropped
 
     def connected(self) -> bool:
         """Whether a plant publishes measurements to this filter."""
@@ -62,15 +96,17 @@ class AngleFilter(Node):
         return self._pub.get_subscription_count()
 
     def reset(self) -> None:
-        """Forget the estimator state; the next reading initialises it."""
+        """Forget the estimator state and the last stamp; the next reading initialises them."""
         self._estimator.reset()
-        self._last_stamp_ns = None
+        self._stamps.reset()
+        self._last_reading = None
 
     def _apply_changes(self) -> None:
         for cls, group in self._params.take_changes().items():
             if cls is FilterParameters:
                 if group.method != self._filter_params.method:
                     self._estimator = make_differentiator(self._timing.sample_period, group)
+                    self._last_reading = None
                     self.get_logger().info(f"filter method {self._filter_params.method} -> {group.method} "
                                            "(estimator restarts from the next reading)")
                 else:
@@ -81,32 +117,68 @@ class AngleFilter(Node):
             elif cls is FilterNodeParameters:
                 self._local = group
                 self._out.name = [group.joint_name]
-
-    def _drop(self, why: str) -> None:
-        self.dropped += 1
-        self.get_logger().warning(f"dropped measured_joint_states message: {why} ({self.dropped} dropped so far)",
-                                  throttle_duration_sec=1.0)
+                self._stamps.max_missed = group.max_missed_samples
 
     def _on_measurement(self, msg: JointState) -> None:
+        started = self.health.begin()
+        try:
+            self._handle(msg)
+        except Exception as exc:     # the last line of defence: never let a reading stop the node
+            self.health.reject("internal_error", f"{type(exc).__name__}: {exc}; estimator reset", level="error")
+            self.reset()
+        finally:
+            self.health.end(started)
+
+    def _handle(self, msg: JointState) -> None:
         self._apply_changes()
+        health = self.health
         joint = self._local.joint_name
         i = names.joint_index(msg.name, joint)
         if i is None:
-            self._drop(f"no joint {joint!r} in {list(msg.name)!r}")
+            health.reject("joint_missing", f"no joint {joint!r} in {list(msg.name)[:8]!r}: dropped")
             return
-        if len(msg.position) <= i:
-            self._drop(f"no position for joint {joint!r}")
+        mismatch = names.array_mismatch(msg, ("position",))
+        if mismatch is not None:
+            health.reject("arrays_mismatched", f"{mismatch}: dropped")
             return
-        y = msg.position[i]
+        y = float(msg.position[i])
         if not math.isfinite(y):
-            self._drop(f"non-finite position {y!r}")
+            health.reject("non_finite", f"non-finite position {y!r}: dropped")
             return
         stamp_ns = names.stamp_to_ns(msg.header.stamp)
-        if self._last_stamp_ns is not None and stamp_ns < self._last_stamp_ns:
-            self.get_logger().info("measurement stamp went back in time: estimator reset")
-            self._estimator.reset()
-        self._last_stamp_ns = stamp_ns
-        est = self._estimator.update(y)
+        last_ns = self._stamps.last_ns
+        verdict, missed = self._stamps.classify(stamp_ns)
+        if verdict == "repeat":
+            health.reject("stamp_repeated", f"stamp {stamp_ns} ns repeats the last one: dropped")
+            return
+        if verdict == "backwards":
+            health.reject("stamp_backwards", f"stamp {stamp_ns} ns is {(last_ns - stamp_ns) * 1e-6:.3f} ms before "
+                                             "the last accepted one: dropped")
+            return
+        estimator = self._estimator
+        if verdict == "restart":
+            health.event("reinit_restart", detail=f"{names.MEASURED_JOINT_STATES}: stamps went back in time for "
+                         f"more than {self._stamps.max_missed} readings (source restarted): estimator "
+                         "re-initialised")
+            estimator.reset()
+        elif verdict == "jump":
+            health.event("reinit_gap", detail=f"{names.MEASURED_JOINT_STATES}: {missed} samples missed (more "
+                         f"than max_missed_samples = {self._stamps.max_missed}): estimator re-initialised")
+            estimator.reset()
+        elif verdict == "gap" and self._last_reading is not None:
+            y0 = self._last_reading
+            for j in range(1, missed + 1):             # bridge: one estimator step per missed sample
+                estimator.update(y0 + (y - y0) * j / (missed + 1))
+            health.event("samples_filled", missed)
+        self._last_reading = y
+        est = estimator.update(y)
+        if not (math.isfinite(est.angle) and math.isfinite(est.velocity) and math.isfinite(est.acceleration)):
+            health.reject("estimate_non_finite", f"estimate ({est.angle!r}, {est.velocity!r}, "
+                          f"{est.acceleration!r}) from reading {y!r} is not finite: not published, estimator "
+                          "restarts from the next reading", level="error")
+            estimator.reset()
+            self._last_reading = None
+            return
         out = self._out
         out.header = msg.header
         out.position = [est.angle]
@@ -114,6 +186,11 @@ class AngleFilter(Node):
         out.effort = [est.acceleration]      # x3: acceleration in rad/s^2, not a torque
         self._pub.publish(out)
         self.updates += 1
+
+    def destroy_node(self) -> None:
+        if getattr(self, "health", None) is not None:
+            self.get_logger().info(self.health.final_line())
+        super().destroy_node()
 
 
 def main(args=None) -> int:

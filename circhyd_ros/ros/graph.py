@@ -9,6 +9,7 @@ the run reproduces :func:`~circhyd_ros.core.closed_loop.simulate` sample for sam
 """
 from __future__ import annotations
 
+import gc
 import itertools
 import math
 import os
@@ -32,7 +33,7 @@ from .filter_node import AngleFilter
 from .node_parameters import ControllerNodeParameters, PlantNodeParameters
 from .parameters import parameter_overrides
 from .plant_node import PlantSimulator
-from .runtime import make_executor, spin_until
+from .runtime import freeze_startup_objects, make_executor, spin_until
 
 #: Wall seconds without a new sample after which a run is declared stalled.
 STALL_TIMEOUT = 10.0
@@ -247,6 +248,7 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
 
         if not spin_until(ex, connected, CONNECT_TIMEOUT, 0.01):
             raise RuntimeError(f"ROS graph did not connect within {CONNECT_TIMEOUT:g} s")
+        freeze_startup_objects()
         plant.start()
         recorder.origin_ns = plant.origin_ns
         _spin_until_recorded(ex, context, plant, recorder, realtime, progress, T)
@@ -256,6 +258,7 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
             bag.drain(ex)
             summary = bag.close()
     finally:
+        gc.unfreeze()
         if bag is not None and summary is None:
             bag.close()
         if ex is not None:

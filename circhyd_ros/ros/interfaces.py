@@ -1,7 +1,8 @@
 """Topic and service names, QoS profiles and message layouts of the circhyd_ros graph.
 
 Every name is relative, so a namespace (``-r __ns:=/left_hip``) moves the whole graph; the only
-absolute name is ``/clock``, which rclpy's time source reads.
+absolute names are ``/clock``, which rclpy's time source reads, and ``/diagnostics``, where ROS
+diagnostics aggregators look (each status is named after its node's fully qualified name).
 
 =============================  ==================================  ======  =========================
 name                           type                                rate    content
@@ -16,7 +17,9 @@ name                           type                                rate    conte
                                                                            acceleration (effort)
 ``controller/diagnostics``     std_msgs/Float64MultiArray          1 kHz   :data:`DIAGNOSTIC_FIELDS`
 ``plant/ground_truth``         std_msgs/Float64MultiArray          1 kHz   :data:`GROUND_TRUTH_FIELDS`
-``diagnostics``                diagnostic_msgs/DiagnosticArray     1 Hz    plant loop timing
+``/diagnostics``               diagnostic_msgs/DiagnosticArray     1 Hz    every node: loop rate,
+                                                                           missed deadlines, rejected
+                                                                           inputs, watchdog state
 ``/clock``                     rosgraph_msgs/Clock                 1 kHz   lock-step only
 ``controller/reset``           std_srvs/Trigger (service)          --      reset adaptation
 =============================  ==================================  ======  =========================
@@ -44,7 +47,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..topics import (CLOCK, CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, GROUND_TRUTH,  # noqa: F401
+from ..topics import (CLOCK, CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, DIAGNOSTICS, GROUND_TRUTH,  # noqa: F401
                       GROUND_TRUTH_FIELDS, JOINT_STATES, LOOP_TOPICS, MEASURED_JOINT_STATES,
                       PLANT_DIAGNOSTICS, REFERENCE, RESET_SERVICE, VALVE_COMMAND)
 
@@ -108,3 +111,20 @@ def joint_index(names: Sequence[str], joint: str) -> int | None:
 
 def all_finite(values: Iterable[float]) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+JOINT_STATE_ARRAYS = ("position", "velocity", "effort")
+
+
+def array_mismatch(msg, required: Sequence[str]) -> str | None:
+    """Why the arrays of the JointState ``msg`` do not fit its ``name`` list, or None.
+
+    Each array named in ``required`` must hold one value per name; the others either none or one
+    per name (the sensor_msgs/JointState convention).
+    """
+    n = len(msg.name)
+    for field in JOINT_STATE_ARRAYS:
+        size = len(getattr(msg, field))
+        if size != n and (field in required or size != 0):
+            return f"{n} names but {size} {field} values"
+    return None

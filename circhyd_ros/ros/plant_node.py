@@ -15,13 +15,26 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   arrived, applied at t_k + timing.computation_delay exactly as the pure core does; stamps are
   k * sample_period from 0 and ``/clock`` is published before each sample, so the other nodes run
   on sim time (``use_sim_time: true``).  A command that does not come within
-  ``lockstep_timeout`` s of wall time is reported and the sample proceeds with the last command.
+  ``lockstep_timeout`` s of wall time is reported and the sample proceeds with the valve at null.
   In lock-step the plant starts once ``measured_joint_states`` has a subscriber and
   ``valve_command`` a publisher.
 
-Non-finite commands are rejected (the last valid one is held), counted and warned about.  Loop
-timing (answers in time, latency, period jitter, rejections) is reported once per
-``diagnostics_period`` on ``diagnostics``.
+Bad commands and faults (throttled warnings, at most one line per kind and second; counters on
+``/diagnostics`` and in :attr:`PlantSimulator.health`):
+
+* a non-finite command (NaN, +-inf) is rejected (``rejected.non_finite``) and replaced per
+  ``invalid_command_policy``: ``hold`` the last valid command (default) or ``null`` (0 V); it
+  does not feed the command watchdog, so a stream of them nulls the valve after
+  ``command_timeout``;
+* a command beyond ``plant.valve_limit`` is clamped to it and counted (``clamped``);
+* command watchdog (real time): with no valid command for ``command_timeout`` s (steady clock,
+  checked at every tick, a timer independent of the commands) the valve goes to null and stays
+  there (``watchdog: tripped``, level ERROR, ``watchdog_trips``) until a valid command arrives
+  (``watchdog_resumes``).  Before the first command the valve is at null (``waiting``).  In
+  lock-step the plant waits for each command instead (``lockstep_timeout``, then null).
+
+Loop timing (answers in time, latency, period jitter, tick overruns) and these counters are
+reported once per ``diagnostics_period`` on ``/diagnostics`` as ``"<node>: loop"``.
 """
 from __future__ import annotations
 
@@ -32,7 +45,6 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock as WallClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -45,6 +57,7 @@ from ..core.params import PlantParameters, SensorParameters, TimingParameters
 from ..core.plant import NonlinearPlant, PlantState
 from ..core.sensor import AngleSensor
 from . import interfaces as names
+from .health import NodeHealth, Watchdog, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, PlantNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
@@ -64,6 +77,8 @@ class LoopStatistics:
     extra: int = 0                # commands beyond one per sample
     timeouts: int = 0             # lock-step samples that proceeded without an answer
     rejected: int = 0             # non-finite commands
+    clamped: int = 0              # commands beyond the valve limit, clamped
+    overruns: int = 0             # ticks more than half a period late (real time)
     latency_ns: deque = field(default_factory=deque)
     period_ns: deque = field(default_factory=deque)
 
@@ -74,7 +89,8 @@ class LoopStatistics:
     def summary(self, period: float, last: int | None = None) -> dict[str, float]:
         """Counts, the in-time fraction and latency / jitter percentiles (us) of the ``last`` samples."""
         out: dict[str, float] = {k: getattr(self, k) for k in
-                                 ("samples", "answers", "in_time", "late", "extra", "timeouts", "rejected")}
+                                 ("samples", "answers", "in_time", "late", "extra", "timeouts", "rejected",
+                                  "clamped", "overruns")}
         out["in_time_fraction"] = self.in_time / self.samples if self.samples else math.nan
 
         def recent(values: deque) -> np.ndarray:
@@ -106,7 +122,7 @@ class PlantSimulator(Node):
     """
 
     def __init__(self, *, autostart: bool = True, max_samples: int | None = None,
-                 stats_window: int = 120_000, node_name: str = NODE_NAME, **kwargs):
+                 stats_window: int = 10_000, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
         try:
             self._params = NodeParameters(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
@@ -126,10 +142,10 @@ class PlantSimulator(Node):
         qos_options = QoSOverridingOptions.with_default_policies()
         self._measured_pub = self.create_publisher(JointState, names.MEASURED_JOINT_STATES, names.LOOP_QOS,
                                                    qos_overriding_options=qos_options)
-        self._truth_pub = self.create_publisher(Float64MultiArray, names.GROUND_TRUTH, names.LOOP_QOS)
+        self._truth_pub = self.create_publisher(Float64MultiArray, names.GROUND_TRUTH, names.LOOP_QOS,
+                                                qos_overriding_options=qos_options)
         self._clock_pub = (self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS) if self.lockstep
                            else None)
-        self._diag_pub = self.create_publisher(DiagnosticArray, names.PLANT_DIAGNOSTICS, 10)
         self._command_sub = self.create_subscription(Float64, names.VALVE_COMMAND, self._on_command,
                                                      names.LOOP_QOS, qos_overriding_options=qos_options)
         self._truth_msg = names.labelled_message(names.GROUND_TRUTH_FIELDS)
@@ -150,13 +166,18 @@ class PlantSimulator(Node):
         self._autostart = autostart
         # The plant is the hardware: its timers run on the steady clock, whatever use_sim_time says.
         self._wall = WallClock(clock_type=ClockType.STEADY_TIME)
+        self.command_watchdog = Watchdog(self._local.command_timeout)
+        self.health = NodeHealth(self, input_name=names.VALVE_COMMAND, reasons=("non_finite",),
+                                 events=("clamped", "tick_overruns", "lockstep_timeouts"),
+                                 warn_events=("clamped", "lockstep_timeouts"),
+                                 period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
+                                 watchdog=None if self.lockstep else self.command_watchdog,
+                                 extra=self._diagnostic_values)
         if self.lockstep:
             period = min(0.05, self._local.lockstep_timeout / 4.0)
             self._watchdog = self.create_timer(period, self._on_watchdog, clock=self._wall)
         if autostart and not self.lockstep:
             self.start()
-        if self._local.diagnostics_period > 0.0:
-            self.create_timer(self._local.diagnostics_period, self._publish_diagnostics, clock=self._wall)
         mode = "lock-step (sim time, /clock)" if self.lockstep else "real time"
         self.get_logger().info(f"plant_sim ready: {mode}, sample period {self._timing.sample_period:g} s, "
                                f"joint {self._local.joint_name!r}")
@@ -206,6 +227,7 @@ class PlantSimulator(Node):
             elif cls is PlantNodeParameters:
                 self._local = group
                 self._measured_msg.name = [group.joint_name]
+                self.command_watchdog.set_timeout(group.command_timeout)
 
     def _advance(self, command: float, delay: float) -> None:
         """Integrate the current sample with ``command`` switched ``delay`` s into it."""
@@ -242,20 +264,40 @@ class PlantSimulator(Node):
         if self._tick_timer is not None:
             self._tick_timer.cancel()
 
+    def _valid_command(self, u: float) -> float:
+        """``u`` made safe to apply: non-finite replaced per the policy, beyond the limit clamped."""
+        if not math.isfinite(u):
+            self.stats.rejected += 1
+            policy = self._local.invalid_command_policy
+            replacement = self._command if policy == "hold" else 0.0
+            self.health.reject("non_finite", f"non-finite valve command {u!r} replaced by {replacement:g} V "
+                                             f"(invalid_command_policy {policy})")
+            return replacement
+        limit = self._plant.params.valve_limit
+        if abs(u) > limit:
+            self.stats.clamped += 1
+            clamped = math.copysign(limit, u)
+            self.health.event("clamped", detail=f"valve command {u:g} V beyond plant.valve_limit, clamped to "
+                                                f"{clamped:g} V")
+            return clamped
+        return u
+
     def _on_command(self, msg: Float64) -> None:
         now = time.monotonic_ns()
         if not self.started:
             return                    # nothing to answer yet
+        started = self.health.begin()
         u = msg.data
-        if not math.isfinite(u):
-            self.stats.rejected += 1
-            self.get_logger().warning(f"rejected non-finite valve command {u!r}; holding {self._command:g} V "
-                                      f"({self.stats.rejected} rejected so far)", throttle_duration_sec=1.0)
-            u = self._command
+        valid = math.isfinite(u)
+        u = self._valid_command(u)
+        if valid and self.command_watchdog.feed(now):
+            self.health.log.info("watchdog_resume", f"valve commands are back: watchdog cleared "
+                                                    f"({self.command_watchdog.trips} trip(s) so far)")
         if not self._awaiting:
             # A second command within one sample: it acts from the start of the next sample.
             self.stats.extra += 1
             self._command = u
+            self.health.end(started)
             return
         self._awaiting = False
         self.stats.answers += 1
@@ -269,13 +311,24 @@ class PlantSimulator(Node):
             # Integrate the sample now that its input is known; the next tick only publishes.
             delay = min(max((now - self._tick_ns) * 1e-9, 0.0), self._timing.sample_period)
             self._advance(u, delay)
+        self.health.end(started)
 
     def _on_tick(self) -> None:
         now = time.monotonic_ns()
-        self.stats.period_ns.append(now - self._tick_ns)
+        period = now - self._tick_ns
+        self.stats.period_ns.append(period)
+        if period > 1.5 * self._period_ns:
+            self.stats.overruns += 1
+            self.health.event("tick_overruns")
         self._tick_ns = now
+        if self.command_watchdog.check(now):
+            self._command = 0.0
+            self.health.log.error("watchdog", f"no valid valve command for {self._local.command_timeout:g} s: "
+                                              "valve at null until commands return "
+                                              f"({self.command_watchdog.trips} trip(s) so far)")
         if self._awaiting:            # no answer: the sample runs with the last command
             self.stats.late += 1
+            self.health.missed_deadlines += 1
             self._advance(self._command, 0.0)
         self._k += 1
         self._publish_sample()
@@ -290,31 +343,34 @@ class PlantSimulator(Node):
             waited = (time.monotonic_ns() - self._published_ns) * 1e-9
             if waited > self._local.lockstep_timeout:
                 self.stats.timeouts += 1
-                self.get_logger().warning(
+                self.health.event("lockstep_timeouts", detail=(
                     f"lock-step: no command for sample {self._k} within {self._local.lockstep_timeout:g} s; "
-                    f"proceeding with {self._command:g} V ({self.stats.timeouts} timeouts so far)",
-                    throttle_duration_sec=5.0)
+                    "proceeding with the valve at null"))
                 self._awaiting = False
-                self._advance(self._command, self._timing.computation_delay)
+                self._advance(0.0, self._timing.computation_delay)
                 self._k += 1
                 self._publish_sample()
 
-    def _publish_diagnostics(self) -> None:
+    def _diagnostic_values(self) -> dict[str, object]:
+        """The plant's own values in its /diagnostics status (loop timing of the recent samples)."""
         period = self._timing.sample_period
-        summary = self.stats.summary(period, last=int(self._local.diagnostics_period / period) + 1)
-        level = DiagnosticStatus.OK
-        message = "loop ok"
-        if self.stats.late or self.stats.timeouts or self.stats.rejected:
-            level = DiagnosticStatus.WARN
-            message = "late answers, timeouts or rejected commands"
-        if not self.started:
-            message = "waiting for filter and controller" if self.lockstep else "not started"
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: loop", message=message,
-                                  hardware_id="circhyd_ros simulated actuator",
-                                  values=[KeyValue(key=k, value=f"{v:g}") for k, v in summary.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(array)
+        last = int(max(self._local.diagnostics_period, 1.0) / period) + 1
+        values: dict[str, object] = dict(self.stats.summary(period, last=last))
+        values["started"] = self.started
+        values["subscribers"] = matched(self._measured_pub)
+        values["last_stamp_ns"] = self._origin_ns + self._k * self._period_ns if self.started else 0
+        values["mode"] = "lock-step" if self.lockstep else "real time"
+        values["applied_command_v"] = self._command
+        if self.lockstep:
+            values["watchdog"] = "off (lock-step: lockstep_timeout)"
+        else:
+            values["command_timeout_s"] = self._local.command_timeout
+        return values
+
+    def destroy_node(self) -> None:
+        if getattr(self, "health", None) is not None:
+            self.get_logger().info(self.health.final_line())
+        super().destroy_node()
 
 
 def main(args=None) -> int:

@@ -42,12 +42,12 @@ from ..bag import qos as qos_yaml
 from ..bag.schema import message_class
 from ..bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, DEFAULT_QUEUE_SIZE, BagWriteError,
                           RecordingSummary, ThreadedBagWriter)
-from ..topics import LOOP_TOPICS, PLANT_DIAGNOSTICS
+from ..topics import DIAGNOSTICS, LOOP_TOPICS
 from .runtime import make_executor
 
 NODE_NAME = "recorder"
-#: Topics a namespaced "all topics" recording still takes.
-GLOBAL_TOPICS = ("/clock", "/parameter_events")
+#: Topics a namespaced "all topics" recording still takes (/diagnostics: every node reports there).
+GLOBAL_TOPICS = ("/clock", "/parameter_events", DIAGNOSTICS)
 DEFAULT_QOS_DEPTH = 1000
 
 
@@ -76,8 +76,8 @@ class Recorder:
         The ``.mcap`` file (its directory is created).
     topics:
         Topic names to record (relative names resolve against the node's namespace); None:
-        every topic discovered, within ``namespace`` if given, plus ``/clock`` and
-        ``/parameter_events`` (and ``/rosout`` when no namespace is given), re-discovered every
+        every topic discovered, within ``namespace`` if given, plus ``/clock``,
+        ``/parameter_events`` and ``/diagnostics`` (and ``/rosout`` when no namespace is given), re-discovered every
         ``discovery_period`` seconds as ``ros2 bag record -a`` does.
     compression:
         ``none``, ``zstd`` or ``lz4`` (per chunk).
@@ -296,20 +296,21 @@ class Recorder:
 
 # -- for run_experiment ----------------------------------------------------------------------
 RUN_FILE = "run.mcap"
-#: The graph's topics (relative to its namespace) a run recording must hold.
-GRAPH_TOPICS = LOOP_TOPICS + (PLANT_DIAGNOSTICS,)
+#: The graph's topics a run recording must hold (relative ones in its namespace; /diagnostics is absolute).
+GRAPH_TOPICS = LOOP_TOPICS + (DIAGNOSTICS,)
 
 
 def graph_topics(namespace: str, *, lockstep: bool) -> list[str]:
     """Fully qualified topics of the graph in ``namespace`` (with /clock in lock-step)."""
     ns = namespace.rstrip("/")
-    return [f"{ns}/{t}" for t in GRAPH_TOPICS] + (["/clock"] if lockstep else []) + ["/parameter_events"]
+    return ([t if t.startswith("/") else f"{ns}/{t}" for t in GRAPH_TOPICS] + (["/clock"] if lockstep else [])
+            + ["/parameter_events"])
 
 
 def run_recorder(node_or_context, output_dir, *, namespace: str, compression: str = "none",
                  **options) -> Recorder:
     """The Recorder of ``run_experiment --output DIR``: ``DIR/run.mcap``, every topic of the graph
-    in ``namespace`` plus ``/clock`` and ``/parameter_events``; not started yet.
+    in ``namespace`` plus ``/clock``, ``/parameter_events`` and ``/diagnostics``; not started yet.
 
     Use::
 

@@ -7,6 +7,7 @@ callback, and ``spin_until_future_complete`` leaks on long runs; so everything h
 """
 from __future__ import annotations
 
+import gc
 import time
 from typing import Callable, Sequence
 
@@ -20,6 +21,10 @@ from rclpy.node import Node
 from ..core.params import ParameterError
 
 EXECUTORS = ("events", "single", "multi")
+
+#: What this rclpy's EventsExecutor raises from spin_once when Ctrl-C shuts the context down
+#: while an event is being dispatched (about once in 8-20 SIGINTs): a normal shutdown, exit 0.
+SHUTDOWN_RACE = "Unable to convert call argument"
 
 #: Longest a single spin_once waits, so that shutdown and predicates are seen promptly.
 SPIN_SLICE = 0.1
@@ -55,6 +60,17 @@ def spin_forever(executor: Executor, context: Context | None = None) -> None:
         executor.spin_once(timeout_sec=SPIN_SLICE)
 
 
+def freeze_startup_objects() -> None:
+    """Collect once, then move every object alive now out of the garbage collector's reach.
+
+    Called when a node is built and before it starts its loop: the collector then never scans
+    the interpreter's, rclpy's and the node's long-lived objects again, so its occasional passes
+    over the loop's short-lived objects stay short (fewer multi-100-us pauses at 1 kHz).
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """``main()`` of a node executable in the demo_nodes_py style; the process exit code.
 
@@ -72,9 +88,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             return 2
         executor = make_executor("events")
         executor.add_node(node)
+        freeze_startup_objects()
         spin_forever(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError as exc:
+        if SHUTDOWN_RACE not in str(exc) or rclpy.ok():
+            raise
     finally:
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)

@@ -86,7 +86,7 @@ def _publishers(node):
         "measured_joint_states": node.create_publisher(JointState, "measured_joint_states", QOS),
         "valve_command": node.create_publisher(Float64, "valve_command", QOS),
         "controller/diagnostics": node.create_publisher(Float64MultiArray, "controller/diagnostics", QOS),
-        "diagnostics": node.create_publisher(DiagnosticArray, "diagnostics", QOS),
+        "/diagnostics": node.create_publisher(DiagnosticArray, "/diagnostics", QOS),   # absolute, as the nodes
         "/clock": node.create_publisher(Clock, "/clock", QoSProfile(depth=1)),
     }
 
@@ -100,7 +100,7 @@ def _message(topic, i):
     if topic == "controller/diagnostics":
         return Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(label="u,e", size=2, stride=2)]),
                                  data=[i * 0.5, -i * 0.25])
-    if topic == "diagnostics":
+    if topic == "/diagnostics":
         return DiagnosticArray(header=Header(stamp=stamp), status=[DiagnosticStatus(
             name="loop", message="ok", values=[KeyValue(key="k", value=str(i))])])
     return Clock(clock=stamp)
@@ -135,7 +135,7 @@ def _publish_at_rate(h, pubs, n, on_tick=None):
     t0 = time.monotonic()
     for i in range(n):
         for topic, pub in pubs.items():
-            if topic == "diagnostics" and i % 10:
+            if topic == "/diagnostics" and i % 10:
                 continue
             msg = _message(topic, i)
             pub.publish(msg)

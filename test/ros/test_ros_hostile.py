@@ -1,0 +1,566 @@
+"""Bad input, watchdogs and diagnostics, node by node, with the message handlers called directly.
+
+The nodes live in a private Context; their output publishers are replaced by recorders, so no
+spinning is needed and nothing depends on timing (the watchdogs get a fake clock).  Hypothesis
+feeds arbitrary JointState / Float64 contents and arbitrary parameter values; whatever comes in,
+no exception escapes a handler, nothing non-finite is published and every command is within the
+valve limit.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from circhyd_ros.core.controllers import Pid
+from circhyd_ros.core.differentiators import TrackingFilter
+from circhyd_ros.core.params import FilterParameters, PlantParameters
+from circhyd_ros.ros import interfaces as names
+from circhyd_ros.ros.controller_node import ControllerNode
+from circhyd_ros.ros.filter_node import AngleFilter
+from circhyd_ros.ros.health import StampSequence, ThrottledLog, Watchdog, status_values
+from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters
+from circhyd_ros.ros.plant_node import PlantSimulator
+
+JOINT = DEFAULT_JOINT_NAME
+MS = 1_000_000
+LIMIT = ControllerNodeParameters().valve_limit
+TIMEOUT_NS = int(ControllerNodeParameters().estimate_timeout * 1e9)
+
+
+class Capture:
+    """Stands in for a Publisher: keeps (copies of) what is published."""
+
+    def __init__(self):
+        self.got: list = []
+
+    def publish(self, msg) -> None:
+        if isinstance(msg, Float64):
+            self.got.append(msg.data)
+        else:
+            self.got.append((tuple(msg.position), tuple(msg.velocity), tuple(msg.effort)))
+
+    def get_subscription_count(self) -> int:
+        return 0
+
+
+class FakeClock:
+    def __init__(self, ns: int = 1_000_000_000):
+        self.ns = ns
+
+    def __call__(self) -> int:
+        return self.ns
+
+
+def reading(k: int | None, y: float = 0.0, name: str = JOINT) -> JointState:
+    msg = JointState(name=[name], position=[y])
+    if k is not None:
+        msg.header.stamp = names.ns_to_stamp(k * MS)
+    return msg
+
+
+def estimate(k: int, x1: float = 0.0, x2: float = 0.0, x3: float = 0.0) -> JointState:
+    msg = JointState(name=[JOINT], position=[x1], velocity=[x2], effort=[x3])
+    msg.header.stamp = names.ns_to_stamp(k * MS)
+    return msg
+
+
+def make_filter(ros, **params) -> AngleFilter:
+    node = ros.add(AngleFilter, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    node._pub = Capture()
+    return node
+
+
+def make_controller(ros, clock: FakeClock | None = None, **params) -> ControllerNode:
+    node = ros.add(ControllerNode, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    node._command_pub = Capture()
+    if clock is not None:
+        node.watchdog.now_ns = clock
+    return node
+
+
+def finite_output(published) -> bool:
+    return all(math.isfinite(v) for entry in published for arr in entry for v in arr)
+
+
+# -- angle_filter ------------------------------------------------------------------------------
+def test_filter_drops_each_kind_of_bad_reading_and_counts_it(ros):
+    filt = make_filter(ros)
+    bad = [
+        ("joint_missing", JointState(name=["knee"], position=[0.1])),
+        ("joint_missing", JointState()),                                              # all empty
+        ("arrays_mismatched", JointState(name=[JOINT])),                              # no position
+        ("arrays_mismatched", JointState(name=[JOINT, "knee"], position=[0.1])),      # one short
+        ("arrays_mismatched", JointState(name=[JOINT], position=[0.1], velocity=[0.0, 1.0])),
+        ("non_finite", reading(0, math.nan)),
+        ("non_finite", reading(0, -math.inf)),
+    ]
+    for _, msg in bad:
+        filt._on_measurement(msg)
+    assert filt._pub.got == [] and filt.updates == 0
+    expected = {}
+    for reason, _ in bad:
+        expected[reason] = expected.get(reason, 0) + 1
+    for reason, n in expected.items():
+        assert filt.health.rejected[reason] == n, reason
+    filt._on_measurement(reading(10, 0.1))
+    filt._on_measurement(reading(10, 0.2))          # repeated stamp
+    filt._on_measurement(reading(9, 0.2))           # backwards
+    two = JointState(name=["knee", JOINT], position=[5.0, 0.3], velocity=[], effort=[])
+    two.header.stamp = names.ns_to_stamp(11 * MS)
+    filt._on_measurement(two)                       # the joint's own entry of a multi-joint message
+    assert filt.health.rejected["stamp_repeated"] == 1 and filt.health.rejected["stamp_backwards"] == 1
+    assert len(filt._pub.got) == 2 and filt.updates == 2
+    assert filt.health.dropped == len(bad) + 2 and filt.health.rejected["internal_error"] == 0
+
+
+def test_filter_bridges_short_gaps_and_reinitialises_after_long_ones(ros):
+    filt = make_filter(ros, max_missed_samples=3)
+    ys = {k: 0.01 * k * k for k in range(40)}
+    for k in (0, 1, 2, 5):                  # 3 and 4 missed: bridged
+        filt._on_measurement(reading(k, ys[k]))
+    reference = TrackingFilter(1e-3, FilterParameters())
+    for y in (ys[0], ys[1], ys[2], ys[2] + (ys[5] - ys[2]) / 3, ys[2] + 2 * (ys[5] - ys[2]) / 3, ys[5]):
+        want = reference.update(y)
+    assert filt._pub.got[-1] == ((want.angle,), (want.velocity,), (want.acceleration,))
+    assert filt.health.events["samples_filled"] == 2 and filt.health.events["reinit_gap"] == 0
+    filt._on_measurement(reading(10, ys[10]))      # 4 missed > 3: re-initialised from the reading
+    assert filt._pub.got[-1] == ((ys[10],), (0.0,), (0.0,))
+    assert filt.health.events["reinit_gap"] == 1 and filt.health.dropped == 0
+
+
+def test_filter_restarts_only_after_more_than_max_missed_consecutive_earlier_stamps(ros):
+    filt = make_filter(ros, max_missed_samples=4)
+    for k in range(1000, 1010):
+        filt._on_measurement(reading(k, 0.2))
+    filt._on_measurement(reading(3, 0.5))           # one stale message between good ones: dropped
+    filt._on_measurement(reading(1010, 0.2))
+    for k in range(6):                              # a restarted source: 0, 1, 2, ...
+        filt._on_measurement(reading(k, 0.1))
+    h = filt.health
+    assert h.rejected["stamp_backwards"] == 1 + 4 and h.events["reinit_restart"] == 1
+    assert filt._pub.got[-2] == ((0.1,), (0.0,), (0.0,))    # re-initialised at k = 4
+    assert len(filt._pub.got) == 11 + 2
+
+
+def test_filter_never_publishes_a_non_finite_estimate(ros):
+    filt = make_filter(ros)
+    filt._on_measurement(reading(0, 0.0))
+    filt._on_measurement(reading(1, 1.0e308))       # finite, but the filter overflows
+    assert filt.health.rejected["estimate_non_finite"] == 1 and len(filt._pub.got) == 1
+    filt._on_measurement(reading(2, 0.25))          # restarts from this reading
+    filt._on_measurement(reading(3, 0.25))
+    assert finite_output(filt._pub.got) and filt._pub.got[-2] == ((0.25,), (0.0,), (0.0,))
+
+
+# -- controller --------------------------------------------------------------------------------
+def test_controller_drops_bad_estimates_and_publishes_nothing_for_them(ros):
+    ctrl = make_controller(ros)
+    ctrl._on_state(estimate(0))
+    bad = [
+        ("joint_missing", JointState(name=["knee"], position=[0.0], velocity=[0.0], effort=[0.0])),
+        ("arrays_mismatched", JointState(name=[JOINT], position=[0.0], velocity=[0.0])),
+        ("arrays_mismatched", JointState(name=[JOINT], position=[0.0, 1.0], velocity=[0.0], effort=[0.0])),
+        ("non_finite", estimate(1, 0.0, math.nan, 0.0)),
+        ("non_finite", estimate(1, 0.0, 0.0, math.inf)),
+        ("stamp_repeated", estimate(0)),
+        ("stamp_backwards", estimate(-3)),
+    ]
+    for _, msg in bad:
+        ctrl._on_state(msg)
+    assert len(ctrl._command_pub.got) == 1
+    for reason in {r for r, _ in bad}:
+        assert ctrl.health.rejected[reason] == sum(1 for r, _ in bad if r == reason), reason
+    ctrl._on_state(estimate(3))                     # 2 missed: stepped as consecutive
+    assert ctrl.health.events["samples_missed"] == 2 and ctrl.health.events["history_resets"] == 0
+    ctrl._on_state(estimate(20))                    # 16 missed: memory cleared first
+    assert ctrl.health.events["history_resets"] == 1
+    assert ctrl.controller._s_rate == 0.0           # no ds/dt across the gap
+    assert all(math.isfinite(u) and abs(u) <= LIMIT for u in ctrl._command_pub.got)
+
+
+def test_controller_non_finite_law_output_publishes_null_and_resets_the_law(ros):
+    ctrl = make_controller(ros)
+    for k in range(5):
+        ctrl._on_state(estimate(k, 0.01, 0.1, 0.0))
+    ctrl._on_state(estimate(5, 1.0e308, -1.0e308, 1.0e308))
+    assert ctrl._command_pub.got[-1] == 0.0 and ctrl.health.events["law_non_finite"] == 1
+    p = ctrl.controller.params
+    assert ctrl.controller.phi_hat == [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
+    ctrl._on_state(estimate(6, 0.0, 0.0, 0.0))
+    assert math.isfinite(ctrl._command_pub.got[-1]) and ctrl._command_pub.got[-1] != 0.0
+
+
+def _run(ctrl: ControllerNode, clock: FakeClock, ks, check_every_ms: int = 2, x=(0.01, 0.05, 0.0)):
+    """Estimates at stamps ``ks`` (1 ms of fake time apart), watchdog checks every ``check_every_ms``."""
+    for k in ks:
+        clock.ns += MS
+        if k is not None:
+            ctrl._on_state(estimate(k, *x))
+        if (clock.ns // MS) % check_every_ms == 0:
+            ctrl._on_watchdog()
+
+
+@pytest.mark.parametrize("law", ["afsmc", "pid"])
+def test_controller_watchdog_nulls_the_valve_and_resumes_with_cleared_memory(ros, law):
+    clock = FakeClock()
+    ctrl = make_controller(ros, clock, law=law, diagnostics_period=0.0)
+    assert ctrl.watchdog.state == Watchdog.WAITING
+    _run(ctrl, clock, [None] * 20)                  # nothing yet: waiting, no command
+    assert ctrl._command_pub.got == [] and ctrl.watchdog.trips == 0
+    _run(ctrl, clock, range(100))
+    assert ctrl.watchdog.state == Watchdog.OK and all(u != 0.0 for u in ctrl._command_pub.got)
+    phi_before = list(getattr(ctrl.controller, "phi_hat", []))
+    sent = len(ctrl._command_pub.got)
+    last_input = clock.ns
+    first_null = None
+    for _ in range(30):                             # the filter stops
+        _run(ctrl, clock, [None])
+        if first_null is None and len(ctrl._command_pub.got) > sent:
+            first_null = clock.ns
+    nulls = ctrl._command_pub.got[sent:]
+    assert nulls and set(nulls) == {0.0}
+    # At the first check (every 2 ms here) after the timeout, then at every check.
+    assert TIMEOUT_NS < first_null - last_input <= TIMEOUT_NS + 2 * MS
+    assert ctrl.watchdog.trips == 1 and ctrl.health.events["null_commands"] == len(nulls) >= 10
+    status = ctrl.health.status()
+    assert status.level == DiagnosticStatus.ERROR and status_values(status)["watchdog"] == "tripped"
+    _run(ctrl, clock, range(130, 131))              # estimates return
+    assert ctrl.watchdog.state == Watchdog.OK and ctrl.watchdog.resumes == 1
+    assert ctrl.health.events["history_resets"] == 1
+    assert ctrl._command_pub.got[-1] != 0.0
+    if law == "afsmc":
+        assert ctrl.controller._s_rate == 0.0 and ctrl.controller.phi_hat != [] and \
+            all(math.isfinite(v) for v in ctrl.controller.phi_hat)
+        assert ctrl.controller.phi_hat[0] == pytest.approx(phi_before[0], rel=1e-3)   # kept
+    else:
+        c = ctrl.controller
+        assert isinstance(c, Pid)
+        e = ctrl._trajectory.sample(130e-3).angle - 0.01
+        assert c._integral == pytest.approx(c.params.ki * e * 1e-3)     # one step since the resume
+
+
+def test_watchdog_unit_rules():
+    clock = FakeClock(0)
+    wd = Watchdog(0.005, clock)
+    assert not wd.check() and wd.state == "waiting"
+    wd.feed()
+    clock.ns = 4 * MS
+    assert not wd.check()
+    clock.ns = 20 * MS                              # this check itself is 16 ms late: one more chance
+    assert not wd.check() and wd.state == "ok"
+    clock.ns = 21 * MS
+    assert wd.check() and wd.tripped and wd.trips == 1
+    assert not wd.check()                           # trips once
+    assert wd.feed() and wd.resumes == 1 and wd.state == "ok"
+
+
+def test_stamp_sequence_rules():
+    seq = StampSequence(MS, max_missed=2)
+    assert [seq.classify(k * MS)[0] for k in (5, 6, 6, 4, 9, 12, 16)] == [
+        "first", "next", "repeat", "backwards", "gap", "gap", "jump"]
+    assert seq.classify(17 * MS + MS // 3) == ("next", 0)
+    assert [seq.classify(k * MS)[0] for k in (1, 2, 3)] == ["backwards", "backwards", "restart"]
+
+
+def test_warnings_are_throttled_never_one_per_sample(ros):
+    filt = make_filter(ros)
+    lines = []
+
+    class Logger:
+        def warning(self, text):
+            lines.append(text)
+        error = info = warning
+    filt.health.log = ThrottledLog(Logger(), interval=60.0)
+    for k in range(500):
+        filt._on_measurement(reading(k, math.nan))
+        filt._on_measurement(JointState(name=["knee"], position=[0.0]))
+    assert filt.health.rejected["non_finite"] == 500 and filt.health.rejected["joint_missing"] == 500
+    assert len(lines) == 2                          # one per kind of fault and interval
+
+
+# -- plant_sim ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("policy, expected", [("hold", 0.3), ("null", 0.0)])
+def test_plant_replaces_non_finite_commands_per_policy_and_clamps(ros, policy, expected):
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
+        Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0)])
+    plant.start()
+    plant._on_command(Float64(data=0.3))
+    for bad in (math.nan, math.inf, -math.inf):
+        plant._on_tick()
+        plant._on_command(Float64(data=bad))
+        assert plant._command == expected and plant._state.applied_command == expected
+    limit = PlantParameters().valve_limit
+    plant._on_tick()
+    plant._on_command(Float64(data=-1.0e6))
+    assert plant._command == -limit
+    assert plant.health.rejected["non_finite"] == 3 and plant.health.events["clamped"] == 1
+    assert plant.stats.rejected == 3 and plant.stats.clamped == 1
+
+
+def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
+        Parameter("command_timeout", value=0.01), Parameter("diagnostics_period", value=0.0)])
+    plant.start()
+    assert plant.command_watchdog.state == "waiting"
+    plant._on_command(Float64(data=0.5))
+    plant._on_tick()
+    assert plant._command == 0.5 and plant.command_watchdog.state == "ok"
+    for _ in range(3):
+        plant._on_command(Float64(data=math.nan))   # invalid commands do not feed the watchdog
+        time.sleep(0.004)
+        plant._on_tick()
+    time.sleep(0.012)
+    plant._on_tick()                                # a late tick first gives the commands a chance
+    plant._on_tick()
+    assert plant.command_watchdog.tripped and plant._command == 0.0
+    plant._on_tick()
+    assert plant._state.applied_command == 0.0      # the joint holds
+    assert plant.health.status().level == DiagnosticStatus.ERROR
+    plant._on_command(Float64(data=0.2))
+    assert plant.command_watchdog.state == "ok" and plant.command_watchdog.resumes == 1
+    assert plant._state.applied_command == 0.2
+
+
+# -- /diagnostics ------------------------------------------------------------------------------
+def test_every_node_reports_on_the_absolute_diagnostics_topic(ros):
+    fast = [Parameter("diagnostics_period", value=0.05)]
+    nodes = [ros.add(PlantSimulator, autostart=False, parameter_overrides=fast),
+             ros.add(AngleFilter, parameter_overrides=fast),
+             ros.add(ControllerNode, parameter_overrides=fast)]
+    got: dict[str, DiagnosticStatus] = {}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            got[status.name] = status
+    ros.probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    wanted = {f"{ros.namespace}/{n}: loop" for n in ("plant_sim", "angle_filter", "controller")}
+    assert ros.spin_until(lambda: wanted <= set(got), 10.0), set(got)
+    nodes[1]._on_measurement(reading(0, math.nan))
+    assert ros.spin_until(lambda: status_values(got[f"{ros.namespace}/angle_filter: loop"]).get(
+        "rejected.non_finite") == "1", 5.0)
+    values = status_values(got[f"{ros.namespace}/controller: loop"])
+    for key in ("loop_rate_hz", "missed_deadlines", "rejected.non_finite", "watchdog", "watchdog_trips"):
+        assert key in values, key
+    assert values["watchdog"] == "waiting"
+    plant_values = status_values(got[f"{ros.namespace}/plant_sim: loop"])
+    assert {"watchdog", "in_time", "late", "rejected.non_finite", "clamped"} <= set(plant_values)
+
+
+# -- lock-step: the controller watchdog runs on sim time -----------------------------------------
+def test_lockstep_watchdog_never_fires_spuriously_and_nulls_when_the_plant_runs_without_estimates(ros):
+    sim = [Parameter("use_sim_time", value=True)]
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
+        Parameter("lockstep", value=True), Parameter("lockstep_timeout", value=0.02)])
+    filt = ros.add(AngleFilter, parameter_overrides=sim)
+    ctrl = ros.add(ControllerNode, parameter_overrides=sim)
+    assert ros.spin_until(lambda: plant.connected() and filt.subscribers() >= 1, 10.0)
+    plant.start()
+    assert ros.spin_until(lambda: plant.sample_index >= 300, 20.0)
+    assert ctrl.watchdog.trips == 0 and ctrl.health.events["null_commands"] == 0 and plant.stats.timeouts == 0
+    # The filter goes away: the plant times out (valve at null); sim time advances, so the
+    # controller's watchdog trips on sim time and its 0 V answers the following samples.
+    ros.executor.remove_node(filt)
+    ros.nodes.remove(filt)
+    filt.destroy_node()
+    assert ros.spin_until(lambda: ctrl.watchdog.trips == 1 and ctrl.health.events["null_commands"] >= 3, 20.0)
+    assert plant.stats.timeouts >= 1 and plant._command == 0.0
+    assert ctrl.health.status().level == DiagnosticStatus.ERROR
+    # A new filter: estimates return, the controller resumes with cleared memory.
+    ros.add(AngleFilter, node_name="angle_filter", parameter_overrides=sim)
+    resumed_at = plant.sample_index
+    assert ros.spin_until(lambda: ctrl.watchdog.resumes == 1 and plant.sample_index > resumed_at + 100, 20.0)
+    assert ctrl.watchdog.state == "ok" and ctrl.health.events["history_resets"] == 1
+
+
+# -- hypothesis: arbitrary contents ------------------------------------------------------------
+@pytest.fixture(scope="module")
+def bare_nodes():
+    """One filter, controller and plant on a private context, outputs captured; never spun."""
+    context = Context()
+    rclpy.init(context=context, args=[])
+    common = {"context": context, "namespace": "/hypothesis", "use_global_arguments": False}
+    no_report = [Parameter("diagnostics_period", value=0.0)]
+    filt = AngleFilter(parameter_overrides=no_report, **common)
+    ctrl = ControllerNode(parameter_overrides=no_report, **common)
+    plant = PlantSimulator(autostart=False, parameter_overrides=no_report, **common)
+    filt._pub = Capture()
+    ctrl._command_pub = Capture()
+    plant.start()
+    try:
+        yield filt, ctrl, plant
+    finally:
+        for node in (filt, ctrl, plant):
+            node.destroy_node()
+        context.try_shutdown()
+
+
+anything = st.floats(allow_nan=True, allow_infinity=True)
+plausible = st.one_of(st.floats(-4.0, 4.0), st.sampled_from([0.0, 1e-9, -0.35]))
+extreme = st.sampled_from([1.0e308, -1.0e308, 1.7976931348623157e308, 5e-324, 1.0e154])
+values = st.one_of(anything, plausible, plausible, extreme)
+joint_names = st.lists(st.sampled_from([JOINT, "knee", ""]), max_size=3)
+
+
+@st.composite
+def joint_state_streams(draw, fields=("position", "velocity", "effort")):
+    msgs = []
+    k = draw(st.integers(0, 10_000))
+    for _ in range(draw(st.integers(1, 25))):
+        kind = draw(st.sampled_from(["good", "good", "good", "names", "arrays", "stamp"]))
+        n_names = [JOINT] if kind != "names" else draw(joint_names)
+        msg = JointState(name=n_names)
+        for f in fields:
+            if kind == "arrays":
+                setattr(msg, f, draw(st.lists(values, max_size=3)))
+            else:
+                setattr(msg, f, draw(st.lists(values, min_size=len(n_names), max_size=len(n_names))))
+        step = draw(st.sampled_from([1, 1, 1, 0, -1, 2, 4, 7, 50]))
+        if kind == "stamp":
+            sec, nanosec = draw(st.integers(-2 ** 31, 2 ** 31 - 1)), draw(st.integers(0, 2 ** 32 - 1))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        else:
+            k += step
+            msg.header.stamp = names.ns_to_stamp(max(k, 0) * MS)
+        msgs.append(msg)
+    return msgs
+
+
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@SETTINGS
+@given(stream=joint_state_streams(fields=("position",)))
+def test_hypothesis_filter_handler(bare_nodes, stream):
+    filt = bare_nodes[0]
+    filt.reset()
+    filt._pub.got.clear()
+    errors = filt.health.rejected["internal_error"]
+    for msg in stream:
+        filt._on_measurement(msg)
+    assert filt.health.rejected["internal_error"] == errors
+    assert finite_output(filt._pub.got)
+
+
+@SETTINGS
+@given(stream=joint_state_streams(), checks=st.lists(st.integers(0, 12), min_size=25, max_size=25))
+def test_hypothesis_controller_handler(bare_nodes, stream, checks):
+    ctrl = bare_nodes[1]
+    clock = FakeClock()
+    ctrl.watchdog.now_ns = clock
+    ctrl.watchdog.reset()
+    ctrl._stamps.reset()
+    ctrl.controller.reset()
+    ctrl._command_pub.got.clear()
+    errors = ctrl.health.rejected["internal_error"]
+    for msg, pause_ms in zip(stream, checks):
+        ctrl._on_state(msg)
+        clock.ns += pause_ms * MS
+        ctrl._on_watchdog()
+    assert ctrl.health.rejected["internal_error"] == errors
+    assert all(math.isfinite(u) and abs(u) <= LIMIT for u in ctrl._command_pub.got)
+
+
+@SETTINGS
+@given(commands=st.lists(values, min_size=1, max_size=20), policy=st.sampled_from(["hold", "null"]))
+def test_hypothesis_plant_command_handler(bare_nodes, commands, policy):
+    plant = bare_nodes[2]
+    plant._local = type(plant._local)(invalid_command_policy=policy)
+    limit = plant._plant.params.valve_limit
+    for u in commands:
+        plant._on_command(Float64(data=u))
+        assert math.isfinite(plant._command) and abs(plant._command) <= limit
+        plant._on_tick()
+        s = plant._state
+        assert math.isfinite(s.applied_command) and abs(s.applied_command) <= limit
+        assert all(math.isfinite(v) for v in (s.angle, s.velocity, s.pressure_1, s.pressure_2))
+
+
+# -- hypothesis: arbitrary parameter values through the validation path --------------------------
+@pytest.fixture(scope="module")
+def parameter_nodes():
+    context = Context()
+    rclpy.init(context=context, args=[])
+    common = {"context": context, "namespace": "/hypothesis_params", "use_global_arguments": False}
+    nodes = {"angle_filter": AngleFilter(**common), "controller": ControllerNode(**common),
+             "plant_sim": PlantSimulator(autostart=False, **common)}
+    nodes["angle_filter"]._pub = Capture()
+    nodes["controller"]._command_pub = Capture()
+    nodes["plant_sim"].start()
+    try:
+        yield nodes
+    finally:
+        for node in nodes.values():
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def _value_for(spec):
+    near = []
+    for bound in (spec.low, spec.high):
+        if bound is not None:
+            near += [bound, bound * (1 + 1e-12) + 1e-300, bound * (1 - 1e-12) - 1e-300, -bound]
+    generic = st.one_of(anything, st.integers(-2 ** 70, 2 ** 70), st.booleans(), st.text(max_size=6),
+                        st.lists(anything, max_size=3), st.lists(st.integers(-5, 5), max_size=3))
+    specific = [st.sampled_from(spec.choices)] if spec.choices else []
+    if near:
+        specific.append(st.sampled_from(near))
+    if spec.kind is int and near:
+        specific.append(st.integers(int(spec.low) - 2, int(spec.high) + 2))
+    return st.one_of(generic, *specific)
+
+
+@st.composite
+def parameter_changes(draw, node_name):
+    from circhyd_ros.ros.node_parameters import ROS_NODE_PARAMETER_GROUPS
+    from circhyd_ros.ros.parameters import ros_name
+    specs = {ros_name(prefix, s.name): s for prefix, cls in ROS_NODE_PARAMETER_GROUPS[node_name]
+             for s in cls.specs()}
+    name = draw(st.sampled_from(sorted(specs)))
+    return name, specs[name], draw(_value_for(specs[name]))
+
+
+def _step_all(nodes, k: int) -> None:
+    nodes["angle_filter"]._on_measurement(reading(k, 0.01))
+    ctrl = nodes["controller"]
+    ctrl._on_state(estimate(k, 0.01, 0.0, 0.0))
+    plant = nodes["plant_sim"]
+    plant._on_command(Float64(data=ctrl._last_command))
+    plant._on_tick()
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_hypothesis_parameters_never_raise_and_keep_outputs_safe(parameter_nodes, data):
+    node_name = data.draw(st.sampled_from(sorted(parameter_nodes)))
+    node = parameter_nodes[node_name]
+    name, spec, value = data.draw(parameter_changes(node_name))
+    before = node.get_parameter(name).value
+    [result] = node.set_parameters([Parameter(name, value=value)])
+    after = node.get_parameter(name).value
+    if not result.successful:
+        assert after == before and result.reason
+    else:
+        assert spec.check(list(after) if spec.kind is list else after) is None, (name, after)
+    k = data.draw(st.integers(0, 10 ** 6))
+    _step_all(parameter_nodes, k)
+    ctrl = parameter_nodes["controller"]
+    limit = ctrl.get_parameter("valve_limit").value
+    assert all(math.isfinite(u) for u in ctrl._command_pub.got)
+    assert not ctrl._command_pub.got or abs(ctrl._command_pub.got[-1]) <= limit
+    assert finite_output(parameter_nodes["angle_filter"]._pub.got)
+    plant = parameter_nodes["plant_sim"]
+    assert math.isfinite(plant._state.applied_command)
+    assert abs(plant._state.applied_command) <= plant._plant.params.valve_limit
+    assert all(n.health.rejected.get("internal_error", 0) == 0 for n in parameter_nodes.values())
+    ctrl._command_pub.got.clear()
+    parameter_nodes["angle_filter"]._pub.got.clear()
