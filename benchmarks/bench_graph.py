@@ -69,13 +69,12 @@ def _namespace() -> str:
 
 def _report(title: str, plant: PlantSimulator, wall: float, cpu: float) -> None:
     s = plant.stats.summary(plant.sample_period)
-    received = s["answers"] + s["extra"]
-    lost = int(s["samples"] - received)
+    lost = int(s["samples"] - s["answers"])   # samples no command answered (extra = watchdog nulls)
     print(f"  {title}: {s['samples']:.0f} ticks in {wall:.1f} s")
     print(f"    commands before the next tick  {100.0 * s['in_time_fraction']:8.3f} %   (late {s['late']:.0f})")
     print(f"    period jitter p50 / p99         {s['jitter_p50_us']:8.1f} / {s['jitter_p99_us']:.1f} us")
     print(f"    sensor->command latency p50/p99 {s['latency_p50_us']:8.1f} / {s['latency_p99_us']:.1f} us")
-    print(f"    lost messages                   {lost:8d}")
+    print(f"    lost messages                   {lost:8d}   (extra commands {s['extra']:.0f})")
     print(f"    CPU                             {100.0 * cpu / wall:8.1f} % of one core")
 
 
