@@ -296,7 +296,6 @@ class ControllerNode(Node):
         self.get_logger().info(response.message)
         return response
 
-
     def destroy_node(self) -> None:
         if getattr(self, "health", None) is not None:
             self.get_logger().info(self.health.final_line())
