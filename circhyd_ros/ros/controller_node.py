@@ -62,7 +62,7 @@ from ..core.differentiators import StateEstimate
 from ..core.params import NODE_PARAMETER_GROUPS, ReferenceParameters, TimingParameters
 from ..core.reference import trajectory_from_params
 from . import interfaces as names
-from .health import NodeHealth, StampSequence, Watchdog, matched, steady_clock, steady_ns
+from .health import LogsFinalCounters, NodeHealth, StampSequence, Watchdog, matched, steady_clock, steady_ns
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
@@ -76,7 +76,7 @@ REJECT_REASONS = ("joint_missing", "arrays_mismatched", "non_finite", "stamp_rep
 EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands")
 
 
-class ControllerNode(Node):
+class ControllerNode(LogsFinalCounters, Node):
     """The controller node (see the module docstring); ``**kwargs`` go to Node."""
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
@@ -295,11 +295,6 @@ class ControllerNode(Node):
         response.message = f"{self.law}: adaptation, integrators and filters reset to their initial state"
         self.get_logger().info(response.message)
         return response
-
-    def destroy_node(self) -> None:
-        if getattr(self, "health", None) is not None:
-            self.get_logger().info(self.health.final_line())
-        super().destroy_node()
 
 
 def main(args=None) -> int:

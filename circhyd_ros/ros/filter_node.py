@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from ..core.differentiators import make_differentiator
 from ..core.params import FilterParameters, TimingParameters
 from . import interfaces as names
-from .health import NodeHealth, StampSequence, matched
+from .health import LogsFinalCounters, NodeHealth, StampSequence, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, FilterNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
@@ -51,7 +51,7 @@ REJECT_REASONS = ("joint_missing", "arrays_mismatched", "non_finite", "stamp_rep
 EVENTS = ("samples_filled", "reinit_gap", "reinit_restart")
 
 
-class AngleFilter(Node):
+class AngleFilter(LogsFinalCounters, Node):
     """The angle filter / differentiator node (see the module docstring); ``**kwargs`` go to Node."""
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
@@ -186,11 +186,6 @@ class AngleFilter(Node):
         out.effort = [est.acceleration]      # x3: acceleration in rad/s^2, not a torque
         self._pub.publish(out)
         self.updates += 1
-
-    def destroy_node(self) -> None:
-        if getattr(self, "health", None) is not None:
-            self.get_logger().info(self.health.final_line())
-        super().destroy_node()
 
 
 def main(args=None) -> int:

@@ -378,3 +378,13 @@ def matched(endpoint) -> int:
 def status_values(status: DiagnosticStatus) -> dict[str, str]:
     """A DiagnosticStatus's key/values as a dict."""
     return {kv.key: kv.value for kv in status.values}
+
+
+class LogsFinalCounters:
+    """Mixin for a Node whose ``health`` is a :class:`NodeHealth`: one ``final counters`` line
+    in the log when the node is destroyed."""
+
+    def destroy_node(self) -> None:
+        if getattr(self, "health", None) is not None:
+            self.get_logger().info(self.health.final_line())
+        super().destroy_node()

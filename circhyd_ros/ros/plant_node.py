@@ -57,7 +57,7 @@ from ..core.params import PlantParameters, SensorParameters, TimingParameters
 from ..core.plant import NonlinearPlant, PlantState
 from ..core.sensor import AngleSensor
 from . import interfaces as names
-from .health import NodeHealth, Watchdog, matched
+from .health import LogsFinalCounters, NodeHealth, Watchdog, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, PlantNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
@@ -105,7 +105,7 @@ class LoopStatistics:
         return out
 
 
-class PlantSimulator(Node):
+class PlantSimulator(LogsFinalCounters, Node):
     """The plant simulator node (see the module docstring).
 
     Parameters
@@ -366,11 +366,6 @@ class PlantSimulator(Node):
         else:
             values["command_timeout_s"] = self._local.command_timeout
         return values
-
-    def destroy_node(self) -> None:
-        if getattr(self, "health", None) is not None:
-            self.get_logger().info(self.health.final_line())
-        super().destroy_node()
 
 
 def main(args=None) -> int:

@@ -32,7 +32,6 @@ from typing import Iterable, Sequence
 
 import rclpy
 from rclpy.context import Context
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -43,7 +42,7 @@ from ..bag.schema import message_class
 from ..bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, DEFAULT_QUEUE_SIZE, BagWriteError,
                           RecordingSummary, ThreadedBagWriter)
 from ..topics import DIAGNOSTICS, LOOP_TOPICS
-from .runtime import make_executor
+from .runtime import make_executor, parameter_value
 
 NODE_NAME = "recorder"
 #: Topics a namespaced "all topics" recording still takes (/diagnostics: every node reports there).
@@ -331,11 +330,7 @@ class RecorderNode(Node):
     """The ``recorder`` executable's node: parameters -> :class:`Recorder` (started at once)."""
 
     def _value(self, name: str):
-        """A parameter's value; None for an unset (uninitialized) one such as an empty list."""
-        try:
-            return self.get_parameter(name).value
-        except ParameterUninitializedException:
-            return None
+        return parameter_value(self, name)
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)

@@ -19,16 +19,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import rclpy
-from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..bag import qos as qos_yaml
 from ..bag.reader import BagReader, BagReadError, ReadReport
 from ..bag.schema import message_class
-from .runtime import make_executor
+from .runtime import parameter_value, run_node
 
 NODE_NAME = "replay"
 
@@ -49,11 +46,7 @@ class ReplayNode(Node):
     """
 
     def _value(self, name: str):
-        """A parameter's value; None for an unset (uninitialized) one such as an empty list."""
-        try:
-            return self.get_parameter(name).value
-        except ParameterUninitializedException:
-            return None
+        return parameter_value(self, name)
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
@@ -167,32 +160,15 @@ class ReplayNode(Node):
         return self.result
 
 
+def _play(node: "ReplayNode", executor) -> None:
+    node.play(executor)
+    # Let reliable readers take the last messages before the publishers go away.
+    node._wait(executor, time.monotonic() + 0.2)
+
+
 def main(args=None) -> int:
     """Entry point of ``replay``: exit status 0 when played, 1 when the file cannot be read."""
-    rclpy.init(args=args)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    node = None
-    executor = None
-    try:
-        try:
-            node = ReplayNode()
-        except (BagReadError, ValueError) as exc:
-            logger.error(str(exc))
-            return 1
-        executor = make_executor("events")
-        executor.add_node(node)
-        node.play(executor)
-        # Let reliable readers take the last messages before the publishers go away.
-        node._wait(executor, time.monotonic() + 0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ReplayNode, args, startup_errors={BagReadError: 1, ValueError: 1}, body=_play)
 
 
 if __name__ == "__main__":

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import gc
 import time
-from typing import Callable, Sequence
+from types import MappingProxyType
+from typing import Callable, Mapping, Sequence
 
 import rclpy
 from rclpy.context import Context
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import (Executor, ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
 from rclpy.experimental import EventsExecutor
@@ -71,11 +73,23 @@ def freeze_startup_objects() -> None:
     gc.freeze()
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+def parameter_value(node: Node, name: str):
+    """A parameter's value; None for an unset (uninitialized) one such as an empty list."""
+    try:
+        return node.get_parameter(name).value
+    except ParameterUninitializedException:
+        return None
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
+             startup_errors: Mapping[type[Exception], int] = MappingProxyType({ParameterError: 2}),
+             body: Callable[[Node, Executor], None] | None = None) -> int:
     """``main()`` of a node executable in the demo_nodes_py style; the process exit code.
 
-    Initializes rclpy with ``args``, builds the node (a parameter error is logged and gives exit
-    code 2), spins it with an EventsExecutor until Ctrl-C or shutdown, then destroys it.
+    Initializes rclpy with ``args`` and builds the node: an exception listed in
+    ``startup_errors`` is logged and gives its exit code (default: a parameter error gives 2).
+    Then ``body(node, executor)`` runs on an EventsExecutor (default: spin until Ctrl-C or
+    shutdown), and the node is destroyed.
     """
     rclpy.init(args=args)
     node = None
@@ -83,13 +97,16 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     try:
         try:
             node = factory()
-        except ParameterError as exc:
+        except tuple(startup_errors) as exc:
             rclpy.logging.get_logger("circhyd_ros").fatal(str(exc))
-            return 2
+            return next(code for kind, code in startup_errors.items() if isinstance(exc, kind))
         executor = make_executor("events")
         executor.add_node(node)
         freeze_startup_objects()
-        spin_forever(executor)
+        if body is None:
+            spin_forever(executor)
+        else:
+            body(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError as exc:
