@@ -30,9 +30,7 @@ import time
 from datetime import datetime
 from typing import Iterable, Sequence
 
-import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -42,7 +40,7 @@ from ..bag.schema import message_class
 from ..bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, DEFAULT_QUEUE_SIZE, BagWriteError,
                           RecordingSummary, ThreadedBagWriter)
 from ..topics import DIAGNOSTICS, LOOP_TOPICS
-from .runtime import make_executor, parameter_value
+from .runtime import SPIN_SLICE, parameter_value, run_node
 
 NODE_NAME = "recorder"
 #: Topics a namespaced "all topics" recording still takes (/diagnostics: every node reports there).
@@ -366,44 +364,31 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {what} to {self.recorder.path} ({get('compression')})")
 
 
+def _record(node: RecorderNode, executor) -> None:
+    """Spin until shutdown or a write error."""
+    ctx = node.context
+    while ctx.ok() and node.recorder.error is None:
+        executor.spin_once(timeout_sec=SPIN_SLICE)
+
+
+def _close(node: RecorderNode) -> int:
+    """Close the file, however the run ended; 1 if that failed."""
+    logger = node.get_logger()
+    try:
+        summary = node.recorder.close()
+    except BagWriteError as exc:
+        logger.fatal(str(exc))
+        return 1
+    total = sum(summary.counts.values())
+    logger.info(f"closed {summary.path}: {total} messages on {len(summary.counts)} topics"
+                + (f", {summary.dropped} dropped (queue full)" if summary.dropped else ""))
+    return 0
+
+
 def main(args=None) -> int:
     """Entry point of ``recorder``: spin until SIGINT/SIGTERM, then close the file."""
-    rclpy.init(args=args)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    node = None
-    executor = None
-    status = 0
-    try:
-        try:
-            node = RecorderNode()
-        except (BagWriteError, ValueError) as exc:
-            logger.fatal(str(exc))
-            return 1
-        executor = make_executor(node.executor_kind)
-        executor.add_node(node)
-        ctx = rclpy.get_default_context()
-        while ctx.ok():
-            executor.spin_once(timeout_sec=0.1)
-            if node.recorder.error is not None:
-                break
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                summary = node.recorder.close()
-                total = sum(summary.counts.values())
-                logger.info(f"closed {summary.path}: {total} messages on {len(summary.counts)} topics"
-                            + (f", {summary.dropped} dropped (queue full)" if summary.dropped else ""))
-            except BagWriteError as exc:
-                logger.fatal(str(exc))
-                status = 1
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(RecorderNode, args, startup_errors={BagWriteError: 1, ValueError: 1},
+                    body=_record, finish=_close)
 
 
 if __name__ == "__main__":

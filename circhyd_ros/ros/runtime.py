@@ -8,6 +8,8 @@ callback, and ``spin_until_future_complete`` leaks on long runs; so everything h
 from __future__ import annotations
 
 import gc
+import signal
+import threading
 import time
 from types import MappingProxyType
 from typing import Callable, Mapping, Sequence
@@ -24,8 +26,8 @@ from ..core.params import ParameterError
 
 EXECUTORS = ("events", "single", "multi")
 
-#: What this rclpy's EventsExecutor raises from spin_once when Ctrl-C shuts the context down
-#: while an event is being dispatched (about once in 8-20 SIGINTs): a normal shutdown, exit 0.
+#: What this rclpy's EventsExecutor raises from spin_once when a SIGINT's KeyboardInterrupt hits
+#: while it converts an event's argument to Python (about once in 8-20 SIGINTs): a Ctrl-C, exit 0.
 SHUTDOWN_RACE = "Unable to convert call argument"
 
 #: Longest a single spin_once waits, so that shutdown and predicates are seen promptly.
@@ -81,41 +83,78 @@ def parameter_value(node: Node, name: str):
         return None
 
 
+class SigintFlag:
+    """Records that SIGINT arrived, then behaves as Python's default handler (KeyboardInterrupt).
+
+    Installed before ``rclpy.init``, whose own handler chains to it. The KeyboardInterrupt it
+    raises may surface as the :data:`SHUTDOWN_RACE` error, and before rclpy's signal thread
+    has shut the context down: :attr:`received` tells that error from a real one."""
+
+    def __init__(self) -> None:
+        self.received = False
+        self._previous = None
+
+    def __call__(self, signum, frame) -> None:
+        self.received = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> SigintFlag:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+    def explains(self, exc: BaseException) -> bool:
+        """Whether ``exc`` is how this rclpy reports a Ctrl-C (or shutdown) during dispatch."""
+        return isinstance(exc, RuntimeError) and SHUTDOWN_RACE in str(exc) and (
+            self.received or not rclpy.ok())
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
              startup_errors: Mapping[type[Exception], int] = MappingProxyType({ParameterError: 2}),
-             body: Callable[[Node, Executor], None] | None = None) -> int:
+             body: Callable[[Node, Executor], int | None] | None = None,
+             finish: Callable[[Node], int | None] | None = None) -> int:
     """``main()`` of a node executable in the demo_nodes_py style; the process exit code.
 
     Initializes rclpy with ``args`` and builds the node: an exception listed in
     ``startup_errors`` is logged and gives its exit code (default: a parameter error gives 2).
-    Then ``body(node, executor)`` runs on an EventsExecutor (default: spin until Ctrl-C or
-    shutdown), and the node is destroyed.
+    Then ``body(node, executor)`` runs on the executor the node's ``executor_kind`` names (if it
+    has one; else an EventsExecutor; default body: spin until Ctrl-C or shutdown) and gives the exit code (None: 0). Ctrl-C ends it cleanly. However it ended,
+    ``finish(node)`` runs (a non-zero result replaces the code), then the node is destroyed.
     """
-    rclpy.init(args=args)
-    node = None
-    executor = None
-    try:
+    status = 0
+    with SigintFlag() as sigint:
+        rclpy.init(args=args)
+        node = None
+        executor = None
         try:
-            node = factory()
-        except tuple(startup_errors) as exc:
-            rclpy.logging.get_logger("circhyd_ros").fatal(str(exc))
-            return next(code for kind, code in startup_errors.items() if isinstance(exc, kind))
-        executor = make_executor("events")
-        executor.add_node(node)
-        freeze_startup_objects()
-        if body is None:
-            spin_forever(executor)
-        else:
-            body(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError as exc:
-        if SHUTDOWN_RACE not in str(exc) or rclpy.ok():
-            raise
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+            try:
+                node = factory()
+            except tuple(startup_errors) as exc:
+                rclpy.logging.get_logger("circhyd_ros").fatal(str(exc))
+                return next(code for kind, code in startup_errors.items() if isinstance(exc, kind))
+            executor = make_executor(getattr(node, "executor_kind", "events"))
+            executor.add_node(node)
+            freeze_startup_objects()
+            if body is None:
+                spin_forever(executor)
+            else:
+                status = body(node, executor) or 0
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except RuntimeError as exc:
+            if not sigint.explains(exc):
+                raise
+        finally:
+            if node is not None and finish is not None:
+                status = finish(node) or status
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    return status

@@ -35,6 +35,7 @@ from circhyd_ros.core.params import PlantParameters
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.ros.health import StampSequence, status_values
 from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters, PlantNodeParameters
+from circhyd_ros.ros.recorder_node import NODE_NAME as RECORDER_NODE_NAME
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MARGIN = 1.5                         # s, on top of a watchdog time, for a loaded machine (typically 0.01-0.05 s)
@@ -504,8 +505,14 @@ def test_hostile_publisher_nan_and_malformed_messages_are_rejected_counted_and_r
                ("plant_sim", "clamped", commands, Float64(data=20.0)))
     warm_sent = {topic: 0 for topic in hostile}
 
+    def matched_recorder(topic: str) -> bool:
+        # The recorder, too, must have matched each hostile writer, or it misses the attack.
+        readers = node.get_subscriptions_info_by_topic(f"{graph.ns}/{topic}")
+        return any(r.node_name == RECORDER_NODE_NAME for r in readers) and \
+            hostile[topic].get_subscription_count() >= len(readers)
+
     def warmed() -> bool:
-        done = True
+        done = all(matched_recorder(topic) for topic in hostile)
         for node_name, key, topic, msg in targets:
             if int(probe.value(node_name, key) or 0) < 1:
                 hostile[topic].publish(msg)

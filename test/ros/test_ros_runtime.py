@@ -1,0 +1,82 @@
+"""run_node's lifecycle: how a Ctrl-C that this rclpy reports as a pybind11 error ends a node.
+
+Each case runs in its own interpreter (run_node initializes the default context and installs
+signal handlers); the body stands in for an EventsExecutor dispatch interrupted by SIGINT.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+SCRIPT = textwrap.dedent("""
+    import os, signal, sys, time
+    from rclpy.node import Node
+    from circhyd_ros.ros.runtime import SHUTDOWN_RACE, run_node
+
+    CASE = sys.argv[1]
+
+    if CASE == "explains":                     # with the context still up, as in the race
+        import rclpy
+        from circhyd_ros.ros.runtime import SigintFlag
+        rclpy.init()
+        race = RuntimeError(SHUTDOWN_RACE + " '0' to Python object")
+        flag = SigintFlag()
+        verdicts = [flag.explains(race)]
+        flag.received = True
+        verdicts += [flag.explains(race), flag.explains(RuntimeError("other")), rclpy.ok()]
+        print(verdicts)
+        sys.exit(0)
+
+    def body(node, executor):
+        if CASE == "race":
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1.0)                  # the KeyboardInterrupt arrives in here
+            except KeyboardInterrupt:
+                # what pybind11 makes of it while converting an event's argument
+                raise RuntimeError(SHUTDOWN_RACE + " '0' to Python object") from None
+        if CASE == "real_error":
+            raise RuntimeError(SHUTDOWN_RACE + " '0' to Python object")
+        if CASE == "exit_code":
+            return 3
+
+    def finish(node):
+        print("finish ran", flush=True)
+        return 4 if CASE == "finish_fails" else None
+
+    sys.exit(run_node(lambda: Node("runtime_probe"), ["--ros-args"], body=body, finish=finish))
+""")
+
+
+def _run(case: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")])))
+    return subprocess.run([sys.executable, "-c", SCRIPT, case], cwd=REPO_ROOT, env=env, capture_output=True,
+                          text=True, timeout=60)
+
+
+def test_ctrl_c_reported_as_pybind11_conversion_error_is_a_clean_exit():
+    done = _run("race")
+    assert done.returncode == 0, done.stderr
+    assert "finish ran" in done.stdout
+
+
+def test_the_race_error_counts_as_ctrl_c_only_after_a_sigint_while_the_context_is_up():
+    done = _run("explains")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[False, True, False, True]"
+
+
+@pytest.mark.parametrize("case, code", [("real_error", 1), ("exit_code", 3), ("finish_fails", 4)])
+def test_other_errors_and_codes_are_not_swallowed(case, code):
+    done = _run(case)
+    assert done.returncode == code, done.stderr
+    assert "finish ran" in done.stdout
+    if case == "real_error":
+        assert "RuntimeError: Unable to convert call argument" in done.stderr
