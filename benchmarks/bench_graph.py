@@ -41,7 +41,7 @@ from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
 from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
 from circhyd_ros.ros.graph import run_graph  # noqa: E402
 from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
-from circhyd_ros.ros.runtime import make_executor, spin_forever, spin_until  # noqa: E402
+from circhyd_ros.ros.runtime import make_executor, spin_for, spin_forever, spin_until  # noqa: E402
 
 EXECUTOR_NAMES = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
 CHILDREN = {"filter": AngleFilter, "controller": ControllerNode}
@@ -67,20 +67,27 @@ def _namespace() -> str:
     return f"/bench_{uuid.uuid4().hex[:8]}"
 
 
-def _report(title: str, plant: PlantSimulator, wall: float, cpu: float) -> None:
+def _commands_sent(controller: ControllerNode) -> int:
+    """valve_command messages the controller published: answers and watchdog nulls."""
+    return controller.updates + controller.health.events["null_commands"]
+
+
+def _report(title: str, plant: PlantSimulator, wall: float, cpu: float, sent: int | None) -> None:
+    """``sent``: valve commands the controller published (None: unknown)."""
     s = plant.stats.summary(plant.sample_period)
-    lost = int(s["samples"] - s["answers"])   # samples no command answered (extra = watchdog nulls)
+    received = int(s["answers"] + s["extra"])      # a late answer counts as extra: not lost
+    lost = "unknown" if sent is None else f"{sent - received:d}"
     print(f"  {title}: {s['samples']:.0f} ticks in {wall:.1f} s")
     print(f"    commands before the next tick  {100.0 * s['in_time_fraction']:8.3f} %   (late {s['late']:.0f})")
     print(f"    period jitter p50 / p99         {s['jitter_p50_us']:8.1f} / {s['jitter_p99_us']:.1f} us")
     print(f"    sensor->command latency p50/p99 {s['latency_p50_us']:8.1f} / {s['latency_p99_us']:.1f} us")
-    print(f"    lost messages                   {lost:8d}   (extra commands {s['extra']:.0f})")
+    print(f"    lost valve commands             {lost:>8s}   (sent {sent}, received {received})")
     print(f"    CPU                             {100.0 * cpu / wall:8.1f} % of one core")
 
 
 def _drain_and_stop(ex, plant: PlantSimulator) -> None:
     plant.max_samples = plant.sample_index + 1       # publish nothing more
-    spin_until(ex, lambda: False, 0.2)
+    spin_for(ex, 0.2)
 
 
 def realtime_one_process(kind: str, seconds: float) -> None:
@@ -99,10 +106,10 @@ def realtime_one_process(kind: str, seconds: float) -> None:
             return
         cpu0, t0 = _cpu_self(), time.monotonic()
         plant.start()
-        spin_until(ex, lambda: False, seconds)
+        spin_for(ex, seconds)
         wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
         _drain_and_stop(ex, plant)
-        _report("real time, one process", plant, wall, cpu)
+        _report("real time, one process", plant, wall, cpu, _commands_sent(nodes[2]))
     finally:
         ex.shutdown(timeout_sec=1.0)
         for node in nodes:
@@ -114,7 +121,7 @@ def realtime_three_processes(kind: str, seconds: float) -> None:
     ns = _namespace()
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")])))
     children = [subprocess.Popen([sys.executable, __file__, "--child", name, "--executor", kind, "--namespace", ns],
-                                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
                 for name in CHILDREN]
     ctx = Context()
     rclpy.init(context=ctx, args=[])
@@ -127,28 +134,33 @@ def realtime_three_processes(kind: str, seconds: float) -> None:
         if not spin_until(ex, plant.connected, 30.0):
             print("  real time, three processes: graph did not connect")
             return
-        spin_until(ex, lambda: False, 1.0)
+        spin_for(ex, 1.0)
         cpu0 = _cpu_self() + sum(_cpu_pid(c.pid) for c in children)
         t0 = time.monotonic()
         plant.start()
-        spin_until(ex, lambda: False, seconds)
+        spin_for(ex, seconds)
         wall = time.monotonic() - t0
         cpu = _cpu_self() + sum(_cpu_pid(c.pid) for c in children) - cpu0
         _drain_and_stop(ex, plant)
-        _report("real time, three processes", plant, wall, cpu)
+        # Stop the children while the plant still reads: the controller's last (watchdog) commands
+        # arrive, and its count of commands sent is its last line.
+        for child in children:
+            child.send_signal(signal.SIGINT)
+        spin_until(ex, lambda: all(c.poll() is not None for c in children), 10.0)
+        sent = None
+        for line in children[list(CHILDREN).index("controller")].communicate(timeout=10)[0].splitlines():
+            if line.startswith("commands sent "):
+                sent = int(line.split()[-1])
+        _report("real time, three processes", plant, wall, cpu, sent)
     finally:
         ex.shutdown(timeout_sec=1.0)
         if plant is not None:
             plant.destroy_node()
         ctx.try_shutdown()
         for child in children:
-            child.send_signal(signal.SIGINT)
-        for child in children:
-            try:
-                child.wait(timeout=10)
-            except subprocess.TimeoutExpired:
+            if child.poll() is None:
                 child.kill()
-                child.wait()
+            child.wait()
 
 
 def lockstep(kind: str, seconds: float) -> None:
@@ -170,7 +182,7 @@ def lockstep(kind: str, seconds: float) -> None:
         spin_until(ex, plant.connected, 10.0)
         t0 = time.monotonic()
         plant.start()
-        spin_until(ex, lambda: plant.finished, 10.0 * seconds + 30.0, 0.05)
+        spin_for(ex, 10.0 * seconds + 30.0, plant.done)
         wall = time.monotonic() - t0
         print(f"  lock-step, three nodes:   {plant.sample_index / wall:8.0f} steps/s "
               f"({plant.sample_index} steps, {plant.stats.timeouts} timeouts)")
@@ -195,6 +207,8 @@ def child(name: str, kind: str, namespace: str) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        if isinstance(node, ControllerNode):
+            print(f"commands sent {_commands_sent(node)}", flush=True)
         ex.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()

@@ -110,10 +110,170 @@ class SampledPlant:
         return min(max(int(round(delay * substeps / self._timing.sample_period)), 0), substeps)
 
 
-class NonlinearPlant(SampledPlant):
-    """Eqs (1)-(8) integrated sample by sample; see the module docstring."""
+def _plant_equations(p: PlantParameters) -> tuple:
+    """Eqs (1), (5), (7), (8) and the RK4 sub-step, for the parameters ``p``.
 
-    # State vector: angle, velocity, P1, P2, spool position, spool velocity.
+    Returns the functions :class:`NonlinearPlant` integrates, as closures over the constants of
+    ``p``: the right-hand side runs 20 times and more per sample, and local names cost nothing
+    to look up.  The state is the tuple x = (theta, omega, P_1, P_2, x_v, dx_v): angle,
+    velocity, chamber pressures, spool position and velocity (the last two used by the
+    second-order servo valve only).
+    """
+    sqrt, sin, exp, tanh = math.sqrt, math.sin, math.exp, math.tanh
+    orifice = p.discharge_area_gradient * math.sqrt(2.0 / p.oil_density)   # C_d w sqrt(2/rho) of (1)
+    d2 = p.orifice_transition_pressure ** 2                                # regularization delta^2
+    ps, pt = p.supply_pressure, p.tank_pressure
+    beta = p.bulk_modulus
+    ar1, ar2 = p.area_1 * p.curvature_radius, p.area_2 * p.curvature_radius  # A_1 R, A_2 R
+    v10, v20 = p.volume_1, p.volume_2
+    ci, ce = p.internal_leakage, p.external_leakage
+    btr2 = p.viscous_damping * p.curvature_radius ** 2                       # B_t R^2
+    inv_j = 1.0 / p.total_inertia
+    mgl = p.payload_mass_kg * p.gravity * p.payload_lever_arm
+    tau_0, tau_a = p.disturbance_torque, p.disturbance_amplitude
+    w_d = 2.0 * math.pi * p.disturbance_frequency_hz
+    friction = p.coulomb_friction > 0.0 or p.static_friction > 0.0
+    f_c = p.coulomb_friction
+    f_s = max(p.static_friction, p.coulomb_friction) - p.coulomb_friction    # Stribeck hump
+    v_s, v_tanh = p.stribeck_velocity, p.friction_smoothing_velocity
+    stop_min, stop_max = p.end_stop_min, p.end_stop_max
+    k_stop, b_stop = p.end_stop_stiffness, p.end_stop_damping
+    kv, servo = p.valve_gain, p.servo_valve_dynamics
+    wn2 = (2.0 * math.pi * p.servo_valve_bandwidth_hz) ** 2
+    two_zeta_wn = 2.0 * p.servo_valve_damping * 2.0 * math.pi * p.servo_valve_bandwidth_hz
+    # for the stiffness estimates
+    leak = ci + ce
+    v1_min, v2_min = 1.0e-3 * v10, 1.0e-3 * v20
+    root_delta = sqrt(sqrt(d2))          # the orifice slope is 1 / sqrt(delta) at zero drop
+
+    def load_torque(theta: float, omega: float, t: float) -> float:
+        """T_l of (7): payload gravity, disturbance, friction and end-stop contact."""
+        torque = mgl * sin(theta) + tau_0
+        if tau_a != 0.0:
+            torque += tau_a * sin(w_d * t)
+        if friction:
+            torque += (f_c + f_s * exp(-(omega / v_s) ** 2)) * tanh(omega / v_tanh)
+        if theta > stop_max:
+            torque += k_stop * (theta - stop_max) + (b_stop * omega if omega > 0.0 else 0.0)
+        elif theta < stop_min:
+            torque += k_stop * (theta - stop_min) + (b_stop * omega if omega < 0.0 else 0.0)
+        return torque
+
+    def spool(x: tuple, u: float) -> float:
+        """x_v: K_v u of (8), or the state's under the second-order servo valve."""
+        return x[4] if servo else kv * u
+
+    def derivatives(theta: float, omega: float, p1: float, p2: float, xv: float, t: float) -> tuple:
+        """d/dt of (theta, omega, P_1, P_2) at spool position xv and time t."""
+        # Relief and anti-cavitation valves hold the pressures in [P_t, P_s], also inside the
+        # RK4 stages (clamping only after each step let stages see pressures far outside).
+        p1 = ps if p1 > ps else (pt if p1 < pt else p1)
+        p2 = ps if p2 > ps else (pt if p2 < pt else p2)
+        # (1): Q1 into chamber 1, Q2 out of chamber 2; sign(dp) sqrt(|dp|) regularized.
+        k = orifice * xv
+        if xv >= 0.0:
+            dp_a, dp_b = ps - p1, p2 - pt
+        else:
+            dp_a, dp_b = p1 - pt, ps - p2
+        q1 = k * dp_a / sqrt(sqrt(dp_a * dp_a + d2))
+        q2 = k * dp_b / sqrt(sqrt(dp_b * dp_b + d2))
+        # (5), chamber volumes V_10 + A_1 R theta and V_20 - A_2 R theta
+        q_int = ci * (p1 - p2)
+        dp1 = beta / (v10 + ar1 * theta) * (q1 - q_int - ce * (p1 - pt) - ar1 * omega)
+        dp2 = beta / (v20 - ar2 * theta) * (-q2 + q_int - ce * (p2 - pt) + ar2 * omega)
+        if (p1 >= ps and dp1 > 0.0) or (p1 <= pt and dp1 < 0.0):
+            dp1 = 0.0
+        if (p2 >= ps and dp2 > 0.0) or (p2 <= pt and dp2 < 0.0):
+            dp2 = 0.0
+        # (7)
+        torque = load_torque(theta, omega, t)
+        domega = (p1 * ar1 - p2 * ar2 - btr2 * omega - torque) * inv_j
+        return omega, domega, dp1, dp2
+
+    def rk4(x: tuple, u: float, t: float, h: float) -> tuple:
+        """One classical RK4 step of length h from x at t, input held at u; pressures clamped after.
+
+        Stages a, b, c, d; d<name>_<stage> is the derivative of <name> at that stage.  The spool
+        depends on no other state: under (8) it sits at K_v u in every stage, and the servo
+        valve's own RK4 stages give it the same stage values as one RK4 of all six states.
+        """
+        theta, omega, p1, p2, xv, dxv = x
+        hh = 0.5 * h
+        h6 = h / 6.0
+        if servo:  # second-order servo valve: x_v'' = w^2 (K_v u - x_v) - 2 zeta w x_v'
+            xv_u = kv * u
+            xv_a, dxv_a = xv, dxv
+            ddxv_a = wn2 * (xv_u - xv_a) - two_zeta_wn * dxv_a
+            xv_b, dxv_b = xv + hh * dxv_a, dxv + hh * ddxv_a
+            ddxv_b = wn2 * (xv_u - xv_b) - two_zeta_wn * dxv_b
+            xv_c, dxv_c = xv + hh * dxv_b, dxv + hh * ddxv_b
+            ddxv_c = wn2 * (xv_u - xv_c) - two_zeta_wn * dxv_c
+            xv_d, dxv_d = xv + h * dxv_c, dxv + h * ddxv_c
+            ddxv_d = wn2 * (xv_u - xv_d) - two_zeta_wn * dxv_d
+            xv += h6 * (dxv_a + 2.0 * (dxv_b + dxv_c) + dxv_d)
+            dxv += h6 * (ddxv_a + 2.0 * (ddxv_b + ddxv_c) + ddxv_d)
+        else:      # (8)
+            xv_a = xv_b = xv_c = xv_d = kv * u
+        f = derivatives
+        dth_a, dom_a, dp1_a, dp2_a = f(theta, omega, p1, p2, xv_a, t)
+        t_half = t + hh
+        dth_b, dom_b, dp1_b, dp2_b = f(theta + hh * dth_a, omega + hh * dom_a, p1 + hh * dp1_a,
+                                       p2 + hh * dp2_a, xv_b, t_half)
+        dth_c, dom_c, dp1_c, dp2_c = f(theta + hh * dth_b, omega + hh * dom_b, p1 + hh * dp1_b,
+                                       p2 + hh * dp2_b, xv_c, t_half)
+        dth_d, dom_d, dp1_d, dp2_d = f(theta + h * dth_c, omega + h * dom_c, p1 + h * dp1_c,
+                                       p2 + h * dp2_c, xv_d, t + h)
+        theta += h6 * (dth_a + 2.0 * (dth_b + dth_c) + dth_d)
+        omega += h6 * (dom_a + 2.0 * (dom_b + dom_c) + dom_d)
+        p1 += h6 * (dp1_a + 2.0 * (dp1_b + dp1_c) + dp1_d)
+        p2 += h6 * (dp2_a + 2.0 * (dp2_b + dp2_c) + dp2_d)
+        return (theta, omega, ps if p1 > ps else (pt if p1 < pt else p1),
+                ps if p2 > ps else (pt if p2 < pt else p2), xv, dxv)
+
+    def pressure_stiffness(x: tuple, u: float) -> float:
+        """Largest eigenvalue magnitude of the pressure equations' own Jacobian (diagonal) at x.
+
+        d(Q_i)/d(P_i) of the regularized orifice law (1) plus leakage, times beta_e / V_i.
+        """
+        xv = x[4] if servo else kv * u
+        k = abs(orifice * xv)
+        p1 = ps if x[2] > ps else (pt if x[2] < pt else x[2])
+        p2 = ps if x[3] > ps else (pt if x[3] < pt else x[3])
+        if xv >= 0.0:
+            dp_a, dp_b = ps - p1, p2 - pt
+        else:
+            dp_a, dp_b = p1 - pt, ps - p2
+        # d/d(dp) of dp (dp^2 + delta^2)^(-1/4) = (dp^2/2 + delta^2) / (dp^2 + delta^2)^(5/4)
+        slope_a = (0.5 * dp_a * dp_a + d2) / (dp_a * dp_a + d2) ** 1.25
+        slope_b = (0.5 * dp_b * dp_b + d2) / (dp_b * dp_b + d2) ** 1.25
+        v1 = max(v10 + ar1 * x[0], v1_min)
+        v2 = max(v20 - ar2 * x[0], v2_min)
+        return beta * max((k * slope_a + leak) / v1, (k * slope_b + leak) / v2)
+
+    def stiffness_bound(x: tuple, u: float, command: float, duration: float) -> float:
+        """An upper bound of ``pressure_stiffness`` over the coming ``duration`` from x.
+
+        The orifice slope is largest at zero drop (1 / sqrt(delta)); the volumes are taken where
+        the rod may be by the end of the sample.
+        """
+        xv = kv * max(abs(command), abs(u))
+        if servo:  # the second-order spool may overshoot its static position, or be on its way
+            xv = max(2.0 * xv, abs(x[4]) + abs(x[5]) * duration)
+        reach = abs(x[1]) * duration + 0.01
+        v1 = max(v10 + ar1 * (x[0] - reach), v1_min)
+        v2 = max(v20 - ar2 * (x[0] + reach), v2_min)
+        return beta / min(v1, v2) * (orifice * xv / root_delta + leak)
+
+    return load_torque, spool, derivatives, rk4, pressure_stiffness, stiffness_bound
+
+
+class NonlinearPlant(SampledPlant):
+    """Eqs (1)-(8) integrated sample by sample; see the module docstring.
+
+    The equations themselves are in :func:`_plant_equations`.
+    """
+
+    # State tuple: angle, velocity, P1, P2, spool position, spool velocity.
     def __init__(self, params: PlantParameters | None = None, timing: TimingParameters | None = None):
         super().__init__(params, timing)
         self._compile()
@@ -125,28 +285,19 @@ class NonlinearPlant(SampledPlant):
         self._params = params.validated()
         self._compile()
 
+    _EQUATIONS = ("_load_torque", "_spool", "_derivatives", "_rk4", "_pressure_stiffness", "_stiffness_bound")
+
     def _compile(self) -> None:
-        p = self._params
-        cdw = p.discharge_area_gradient
-        self._c = (
-            cdw * math.sqrt(2.0 / p.oil_density),            # orifice coefficient
-            p.orifice_transition_pressure ** 2,              # regularization delta^2
-            p.supply_pressure, p.tank_pressure,
-            p.bulk_modulus, p.area_1 * p.curvature_radius, p.area_2 * p.curvature_radius,
-            p.volume_1, p.volume_2,
-            p.internal_leakage, p.external_leakage,
-            p.viscous_damping * p.curvature_radius ** 2,     # B_t R^2
-            1.0 / p.total_inertia,
-            p.payload_mass_kg * p.gravity * p.payload_lever_arm,
-            p.disturbance_torque, p.disturbance_amplitude, 2.0 * math.pi * p.disturbance_frequency_hz,
-            p.coulomb_friction, max(p.static_friction, p.coulomb_friction) - p.coulomb_friction,
-            p.stribeck_velocity, p.friction_smoothing_velocity,
-            p.end_stop_min, p.end_stop_max, p.end_stop_stiffness, p.end_stop_damping,
-            p.valve_gain, p.servo_valve_dynamics,
-            (2.0 * math.pi * p.servo_valve_bandwidth_hz) ** 2,
-            2.0 * p.servo_valve_damping * 2.0 * math.pi * p.servo_valve_bandwidth_hz,
-        )
-        self._friction_on = p.coulomb_friction > 0.0 or p.static_friction > 0.0
+        """Bind the functions of :func:`_plant_equations` for the current parameters."""
+        self.__dict__.update(zip(self._EQUATIONS, _plant_equations(self._params)))
+
+    def __getstate__(self) -> dict:
+        """For pickle and copy: closures do not pickle, they are rebuilt from the parameters."""
+        return {k: v for k, v in self.__dict__.items() if k not in self._EQUATIONS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._compile()
 
     # -- state ---------------------------------------------------------------------------
     def reset(self, angle: float | None = None) -> None:
@@ -165,123 +316,19 @@ class NonlinearPlant(SampledPlant):
         p1 = eps * p2 + load / (p.area_1 * p.curvature_radius)
         p1 = min(max(p1 + p.tank_pressure, p.tank_pressure), p.supply_pressure)
         p2 = p2 + p.tank_pressure
-        self._x = [theta, 0.0, p1, p2, 0.0, 0.0]
+        self._x = (theta, 0.0, p1, p2, 0.0, 0.0)
         self._t = 0.0
         self._u = 0.0
 
     def state(self) -> PlantState:
         """Ground truth at the current instant."""
-        dx = self._derivatives(self._x, self._u, self._t)
-        theta, omega = self._x[0], self._x[1]
-        return PlantState(self._t, theta, omega, dx[1], self._x[2], self._x[3], self._spool(self._x, self._u),
-                          self._load_torque(theta, omega, self._t), self._u)
+        x, u, t = self._x, self._u, self._t
+        theta, omega, p1, p2 = x[0], x[1], x[2], x[3]
+        xv = self._spool(x, u)
+        acceleration = self._derivatives(theta, omega, p1, p2, xv, t)[1]
+        return PlantState(t, theta, omega, acceleration, p1, p2, xv, self._load_torque(theta, omega, t), u)
 
-    # -- physics -------------------------------------------------------------------------
-    def _load_torque(self, theta: float, omega: float, t: float) -> float:
-        """T_l of (7): payload gravity, disturbance, friction and end-stop contact."""
-        c = self._c
-        torque = c[13] * math.sin(theta) + c[14]
-        if c[15] != 0.0:
-            torque += c[15] * math.sin(c[16] * t)
-        if self._friction_on:
-            torque += (c[17] + c[18] * math.exp(-(omega / c[19]) ** 2)) * math.tanh(omega / c[20])
-        if theta > c[22]:
-            torque += c[23] * (theta - c[22]) + (c[24] * omega if omega > 0.0 else 0.0)
-        elif theta < c[21]:
-            torque += c[23] * (theta - c[21]) + (c[24] * omega if omega < 0.0 else 0.0)
-        return torque
-
-    def _spool(self, x: list, u: float) -> float:
-        c = self._c
-        return x[4] if c[26] else c[25] * u
-
-    def _derivatives(self, x: list, u: float, t: float) -> tuple:
-        c = self._c
-        theta, omega = x[0], x[1]
-        ps, pt = c[2], c[3]
-        # Relief and anti-cavitation valves hold the pressures in [P_t, P_s], also inside the
-        # RK4 stages (clamping only after each step let stages see pressures far outside).
-        p1, p2 = x[2], x[3]
-        p1 = ps if p1 > ps else (pt if p1 < pt else p1)
-        p2 = ps if p2 > ps else (pt if p2 < pt else p2)
-        if c[26]:  # second-order servo valve
-            xv = x[4]
-            dxv, ddxv = x[5], c[27] * (c[25] * u - xv) - c[28] * x[5]
-        else:      # (8)
-            xv = c[25] * u
-            dxv = ddxv = 0.0
-        k, d2 = c[0] * xv, c[1]
-        # (1): Q1 into chamber 1, Q2 out of chamber 2; sign(dp) sqrt(|dp|) regularized.
-        if xv >= 0.0:
-            dp_a, dp_b = ps - p1, p2 - pt
-        else:
-            dp_a, dp_b = p1 - pt, ps - p2
-        q1 = k * dp_a / math.sqrt(math.sqrt(dp_a * dp_a + d2))
-        q2 = k * dp_b / math.sqrt(math.sqrt(dp_b * dp_b + d2))
-        q_int = c[9] * (p1 - p2)
-        ar1, ar2 = c[5], c[6]
-        dp1 = c[4] / (c[7] + ar1 * theta) * (q1 - q_int - c[10] * (p1 - pt) - ar1 * omega)
-        dp2 = c[4] / (c[8] - ar2 * theta) * (-q2 + q_int - c[10] * (p2 - pt) + ar2 * omega)
-        if (p1 >= ps and dp1 > 0.0) or (p1 <= pt and dp1 < 0.0):
-            dp1 = 0.0
-        if (p2 >= ps and dp2 > 0.0) or (p2 <= pt and dp2 < 0.0):
-            dp2 = 0.0
-        # (7)
-        domega = (p1 * ar1 - p2 * ar2 - c[11] * omega - self._load_torque(theta, omega, t)) * c[12]
-        return (omega, domega, dp1, dp2, dxv, ddxv)
-
-    def _rk4(self, x: list, u: float, t: float, h: float) -> list:
-        f = self._derivatives
-        k1 = f(x, u, t)
-        hh = 0.5 * h
-        k2 = f([x[i] + hh * k1[i] for i in range(6)], u, t + hh)
-        k3 = f([x[i] + hh * k2[i] for i in range(6)], u, t + hh)
-        k4 = f([x[i] + h * k3[i] for i in range(6)], u, t + h)
-        h6 = h / 6.0
-        y = [x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(6)]
-        pt, ps = self._c[3], self._c[2]
-        y[2] = min(max(y[2], pt), ps)
-        y[3] = min(max(y[3], pt), ps)
-        return y
-
-    def _pressure_stiffness(self, x: list, u: float) -> float:
-        """Largest eigenvalue magnitude of the pressure equations' own Jacobian (diagonal) at x.
-
-        d(Q_i)/d(P_i) of the regularized orifice law (1) plus leakage, times beta_e / V_i.
-        """
-        c = self._c
-        ps, pt, d2 = c[2], c[3], c[1]
-        xv = x[4] if c[26] else c[25] * u
-        k = abs(c[0] * xv)
-        p1 = ps if x[2] > ps else (pt if x[2] < pt else x[2])
-        p2 = ps if x[3] > ps else (pt if x[3] < pt else x[3])
-        if xv >= 0.0:
-            dp_a, dp_b = ps - p1, p2 - pt
-        else:
-            dp_a, dp_b = p1 - pt, ps - p2
-        # d/d(dp) of dp (dp^2 + delta^2)^(-1/4) = (dp^2/2 + delta^2) / (dp^2 + delta^2)^(5/4)
-        slope_a = (0.5 * dp_a * dp_a + d2) / (dp_a * dp_a + d2) ** 1.25
-        slope_b = (0.5 * dp_b * dp_b + d2) / (dp_b * dp_b + d2) ** 1.25
-        leak = c[9] + c[10]
-        v1 = max(c[7] + c[5] * x[0], 1.0e-3 * c[7])
-        v2 = max(c[8] - c[6] * x[0], 1.0e-3 * c[8])
-        return c[4] * max((k * slope_a + leak) / v1, (k * slope_b + leak) / v2)
-
-    def _stiffness_bound(self, command: float) -> float:
-        """An upper bound of :meth:`_pressure_stiffness` over the coming sample.
-
-        The orifice slope is largest at zero drop (1 / sqrt(delta)); the volumes are taken where
-        the rod may be by the end of the sample.
-        """
-        c, x = self._c, self._x
-        xv = c[25] * max(abs(command), abs(self._u))
-        if c[26]:  # the second-order spool may overshoot its static position
-            xv = max(2.0 * xv, abs(x[4]))
-        reach = abs(x[1]) * self._timing.sample_period + 0.01
-        v1 = max(c[7] + c[5] * (x[0] - reach), 1.0e-3 * c[7])
-        v2 = max(c[8] - c[6] * (x[0] + reach), 1.0e-3 * c[8])
-        return c[4] / min(v1, v2) * (c[0] * xv / math.sqrt(math.sqrt(c[1])) + c[9] + c[10])
-
+    # -- integration ---------------------------------------------------------------------
     def step(self, command: float, delay: float | None = None) -> PlantState:
         """Advance one sample; ``command`` replaces the previous one ``delay`` s into the sample.
 
@@ -298,17 +345,19 @@ class NonlinearPlant(SampledPlant):
         command = self._saturated(command)
         T = self._timing.sample_period
         n = self._params.substeps
-        check = 0.5 * self._stiffness_bound(command) * T > n   # else no sub-step can be unstable
+        rk4, stiffness = self._rk4, self._pressure_stiffness
+        x0, u0 = self._x, self._u
+        check = 0.5 * self._stiffness_bound(x0, u0, command, T) * T > n   # else no sub-step can be unstable
         while True:
             h = T / n
             switch = self._switch_substep(delay, n)
-            x, t, u, lam = self._x, self._t, self._u, 0.0
+            x, t, u, lam = x0, self._t, u0, 0.0
             for i in range(n):
                 if i == switch:
                     u = command
                 if check:
-                    lam = max(lam, self._pressure_stiffness(x, u))
-                x = self._rk4(x, u, t, h)
+                    lam = max(lam, stiffness(x, u))
+                x = rk4(x, u, t, h)
                 t += h
             needed = int(math.ceil(0.5 * lam * T))
             if needed <= n:

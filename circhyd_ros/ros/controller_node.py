@@ -110,15 +110,21 @@ class ControllerNode(LogsFinalCounters, Node):
         qos_options = QoSOverridingOptions.with_default_policies()
         self._command_pub = self.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS,
                                                   qos_overriding_options=qos_options)
+        self.reference_readers = names.MatchedReaders()
         self._reference_pub = self.create_publisher(JointState, names.REFERENCE, names.LOOP_QOS,
-                                                    qos_overriding_options=qos_options)
+                                                    qos_overriding_options=qos_options,
+                                                    event_callbacks=self.reference_readers.callbacks)
+        self.reference_readers.attach(self._reference_pub)
+        self.diagnostic_readers = names.MatchedReaders()
         self._diag_pub = self.create_publisher(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, names.LOOP_QOS,
-                                               qos_overriding_options=qos_options)
+                                               qos_overriding_options=qos_options,
+                                               event_callbacks=self.diagnostic_readers.callbacks)
+        self.diagnostic_readers.attach(self._diag_pub)
         self._sub = self.create_subscription(JointState, names.JOINT_STATES, self._on_state, names.LOOP_QOS,
                                              qos_overriding_options=qos_options)
         self._reset_srv = self.create_service(Trigger, names.RESET_SERVICE, self._on_reset)
         self._command_msg = Float64()
-        self._reference_msg = JointState(name=[self._local.joint_name])
+        self._reference_msg = names.joint_state_message(self._local.joint_name, "position", "velocity", "effort")
         self._diag_msg = names.labelled_message(names.DIAGNOSTIC_FIELDS)
         check = max(self._local.estimate_timeout / 2.0, 5.0e-4)
         self._watchdog_timer = self.create_timer(check, self._on_watchdog, clock=steady_clock())
@@ -258,15 +264,15 @@ class ControllerNode(LogsFinalCounters, Node):
         self._publish_command(u)
         u = self._last_command
         # Reference and diagnostics after the command (off the critical path), and only if read.
-        if self._reference_pub.get_subscription_count():
+        if self.reference_readers:
             rmsg = self._reference_msg
             rmsg.header = msg.header
-            rmsg.position = [ref.angle]
-            rmsg.velocity = [ref.velocity]
-            rmsg.effort = [ref.acceleration]     # rad/s^2, not a torque
+            rmsg.position[0] = ref.angle
+            rmsg.velocity[0] = ref.velocity
+            rmsg.effort[0] = ref.acceleration    # rad/s^2, not a torque
             self._reference_pub.publish(rmsg)
             self.published[names.REFERENCE] += 1
-        if self._diag_pub.get_subscription_count():
+        if self.diagnostic_readers:
             stamp = msg.header.stamp
             self._diag_pub.publish(names.fill(self._diag_msg, (
                 stamp.sec, stamp.nanosec, u, out.unsaturated, out.error, out.sliding_surface,

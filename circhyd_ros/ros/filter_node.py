@@ -78,7 +78,7 @@ class AngleFilter(LogsFinalCounters, Node):
                                           qos_overriding_options=qos_options)
         self._sub = self.create_subscription(JointState, names.MEASURED_JOINT_STATES, self._on_measurement,
                                              names.LOOP_QOS, qos_overriding_options=qos_options)
-        self._out = JointState(name=[self._local.joint_name])
+        self._out = names.joint_state_message(self._local.joint_name, "position", "velocity", "effort")
         self.get_logger().info(f"angle_filter ready: {self._filter_params.method} filter, joint "
                                f"{self._local.joint_name!r}")
 
@@ -181,9 +181,9 @@ class AngleFilter(LogsFinalCounters, Node):
             return
         out = self._out
         out.header = msg.header
-        out.position = [est.angle]
-        out.velocity = [est.velocity]
-        out.effort = [est.acceleration]      # x3: acceleration in rad/s^2, not a torque
+        out.position[0] = est.angle
+        out.velocity[0] = est.velocity
+        out.effort[0] = est.acceleration     # x3: acceleration in rad/s^2, not a torque
         self._pub.publish(out)
         self.updates += 1
 

@@ -21,6 +21,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -33,7 +34,7 @@ from .filter_node import AngleFilter
 from .node_parameters import ControllerNodeParameters, PlantNodeParameters
 from .parameters import parameter_overrides
 from .plant_node import PlantSimulator
-from .runtime import freeze_startup_objects, make_executor, spin_until
+from .runtime import freeze_startup_objects, make_executor, spin_for, spin_until
 
 #: Wall seconds without a new sample after which a run is declared stalled.
 STALL_TIMEOUT = 10.0
@@ -44,9 +45,12 @@ DRAIN_TIME = 0.5
 
 _run_ids = itertools.count()
 
-#: Series filled from plant/ground_truth and from controller/diagnostics (same element names).
-_TRUTH = tuple(f for f in names.GROUND_TRUTH_FIELDS if not f.startswith("stamp_"))
-_DIAG = tuple(f for f in names.DIAGNOSTIC_FIELDS if not f.startswith("stamp_"))
+#: Series filled from plant/ground_truth and from controller/diagnostics (same element names);
+#: both layouts start with stamp_sec, stamp_nanosec.
+_TRUTH = names.GROUND_TRUTH_FIELDS[2:]
+_DIAG = names.DIAGNOSTIC_FIELDS[2:]
+_TRUTH_LABEL = names.labelled_layout(names.GROUND_TRUTH_FIELDS).dim[0].label
+_DIAG_LABEL = names.labelled_layout(names.DIAGNOSTIC_FIELDS).dim[0].label
 
 
 def node_overrides(config: ExperimentConfig, *, lockstep: bool) -> dict[str, list[Parameter]]:
@@ -88,6 +92,7 @@ class GraphRecorder(Node):
         self.series["time"] = np.arange(samples) * sample_period
         self.received = dict.fromkeys(self.TOPICS, 0)
         self.remaining = samples * len(self.TOPICS)
+        self.done = Future()             # every sample of every topic filed
         qos = names.LOOP_QOS
         self._subs = [
             self.create_subscription(Float64MultiArray, names.GROUND_TRUTH, self._on_truth, qos),
@@ -107,20 +112,23 @@ class GraphRecorder(Node):
         k = round((int(sec) * 1_000_000_000 + int(nanosec) - self.origin_ns) / self._period_ns)
         return k if 0 <= k < self.samples else None
 
-    def _file(self, topic: str, msg: Float64MultiArray, keys: tuple[str, ...]) -> None:
-        d = names.decode_labelled(msg)
-        k = self._index(d["stamp_sec"], d["stamp_nanosec"])
+    def _file(self, topic: str, msg: Float64MultiArray, fields: str, keys: tuple[str, ...]) -> None:
+        if not msg.layout.dim or msg.layout.dim[0].label != fields:
+            return                                  # not our nodes' layout (the run then stalls)
+        values = msg.data
+        k = self._index(values[0], values[1])          # stamp_sec, stamp_nanosec come first
         if k is not None:
-            for key in keys:
-                self.series[key][k] = d[key]
+            series = self.series
+            for i, key in enumerate(keys, 2):
+                series[key][k] = values[i]
             self.received[topic] += 1
-            self.remaining -= 1
+            self._count_down()
 
     def _on_truth(self, msg: Float64MultiArray) -> None:
-        self._file("truth", msg, _TRUTH)
+        self._file("truth", msg, _TRUTH_LABEL, _TRUTH)
 
     def _on_diagnostics(self, msg: Float64MultiArray) -> None:
-        self._file("diagnostics", msg, _DIAG)
+        self._file("diagnostics", msg, _DIAG_LABEL, _DIAG)
 
     def _on_estimate(self, msg: JointState) -> None:
         k = self._index(msg.header.stamp.sec, msg.header.stamp.nanosec)
@@ -128,7 +136,12 @@ class GraphRecorder(Node):
             self.series["x1"][k], self.series["x2"][k], self.series["x3"][k] = (
                 msg.position[0], msg.velocity[0], msg.effort[0])
             self.received["estimate"] += 1
-            self.remaining -= 1
+            self._count_down()
+
+    def _count_down(self) -> None:
+        self.remaining -= 1
+        if self.remaining <= 0 and not self.done.done():
+            self.done.set_result(True)
 
 
 def _spin_until_recorded(ex, context: Context, plant: PlantSimulator, recorder: GraphRecorder, realtime: bool,
@@ -139,14 +152,9 @@ def _spin_until_recorded(ex, context: Context, plant: PlantSimulator, recorder: 
     reported = 0
     last, last_change = -1, time.monotonic()
     drain_until = None
-    next_check = 0.0
     clock = time.monotonic
-    while recorder.remaining > 0:
-        ex.spin_once(timeout_sec=0.05)
+    while not spin_for(ex, 0.05, recorder.done):
         now = clock()
-        if now < next_check:
-            continue                       # the checks below cost more than a callback
-        next_check = now + 0.05
         if not context.ok():
             raise KeyboardInterrupt("ROS context shut down during the run")
         done = recorder.recorded
@@ -244,6 +252,9 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         def connected() -> bool:       # every reader of the loop sees its writer, and vice versa
             return (plant.connected() and recorder.connected() and filt.connected() and ctrl.connected()
                     and filt.subscribers() >= 2 and ctrl.subscribers() >= 1
+                    # the writers of the topics read only when subscribed know their readers
+                    and plant.truth_readers.count >= 1 and ctrl.diagnostic_readers.count >= 1
+                    and (bag is None or ctrl.reference_readers.count >= 1)
                     and (bag is None or bag.connected(bag_topics)))
 
         if not spin_until(ex, connected, CONNECT_TIMEOUT, 0.01):

@@ -25,8 +25,8 @@ name                           type                                rate    conte
 =============================  ==================================  ======  =========================
 
 ``plant/ground_truth``, ``reference`` and ``controller/diagnostics`` are published only while
-someone subscribes (``get_subscription_count() > 0``), after the measurement or the command, so
-that they never delay the loop.
+someone subscribes (:class:`MatchedReaders`, kept by the publisher's matched events rather than
+a graph query per sample), after the measurement or the command, so that they never delay the loop.
 
 The acceleration estimate x3 travels in the ``effort`` field of ``joint_states`` (and the
 reference acceleration in ``reference``): it is an acceleration in rad/s^2, **not a torque**.
@@ -44,7 +44,9 @@ import math
 from typing import Iterable, Sequence
 
 from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from ..topics import (CLOCK, CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, DIAGNOSTICS, GROUND_TRUTH,  # noqa: F401
@@ -56,6 +58,44 @@ LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=Rel
                       durability=DurabilityPolicy.VOLATILE)
 #: /clock: keep-last 1, reliable (compatible with the time source's best-effort reader).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class MatchedReaders:
+    """How many subscriptions a publisher has matched, kept by its ``matched`` events.
+
+    ``get_subscription_count()`` asks the middleware each time (about 5 us, 10-20 us on a cold
+    cache): too much for a check per sample. Create the publisher with
+    ``event_callbacks=readers.callbacks`` and then call :meth:`attach` with it.
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._publisher = None
+        self.callbacks = PublisherEventCallbacks(matched=self._on_matched)
+
+    def attach(self, publisher) -> MatchedReaders:
+        """Start from the publisher's current count (matches before its first event)."""
+        self._publisher = publisher
+        self.refresh()
+        return self
+
+    def refresh(self) -> int:
+        """Re-read the count from the middleware (e.g. before a run starts); the count."""
+        if self._publisher is not None:
+            self.count = self._publisher.get_subscription_count()
+        return self.count
+
+    def _on_matched(self, info) -> None:
+        self.count = info.current_count
+
+    def __bool__(self) -> bool:
+        return self.count > 0
+
+
+def joint_state_message(joint: str, *fields: str) -> JointState:
+    """A one-joint JointState with one value in each of ``fields``, to fill in place and reuse
+    (an item assignment costs less than a field assignment, which converts and checks a list)."""
+    return JointState(name=[joint], **{field: [0.0] for field in fields})
 
 
 def labelled_layout(fields: Sequence[str]) -> MultiArrayLayout:

@@ -49,6 +49,7 @@ from rclpy.clock import Clock as WallClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -142,14 +143,17 @@ class PlantSimulator(LogsFinalCounters, Node):
         qos_options = QoSOverridingOptions.with_default_policies()
         self._measured_pub = self.create_publisher(JointState, names.MEASURED_JOINT_STATES, names.LOOP_QOS,
                                                    qos_overriding_options=qos_options)
+        self.truth_readers = names.MatchedReaders()
         self._truth_pub = self.create_publisher(Float64MultiArray, names.GROUND_TRUTH, names.LOOP_QOS,
-                                                qos_overriding_options=qos_options)
+                                                qos_overriding_options=qos_options,
+                                                event_callbacks=self.truth_readers.callbacks)
+        self.truth_readers.attach(self._truth_pub)
         self._clock_pub = (self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS) if self.lockstep
                            else None)
         self._command_sub = self.create_subscription(Float64, names.VALVE_COMMAND, self._on_command,
                                                      names.LOOP_QOS, qos_overriding_options=qos_options)
         self._truth_msg = names.labelled_message(names.GROUND_TRUTH_FIELDS)
-        self._measured_msg = JointState(name=[self._local.joint_name])
+        self._measured_msg = names.joint_state_message(self._local.joint_name, "position")
         self._clock_msg = Clock()
 
         self._state: PlantState = self._plant.state()
@@ -161,6 +165,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._tick_ns = 0              # monotonic instant of the last tick (real time)
         self.started = False
         self.finished = False
+        self.done = Future()           # completed with the last of max_samples
         self._tick_timer = None
         self._watchdog = None
         self._autostart = autostart
@@ -211,6 +216,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         # Stamps: sim time from 0 in lock-step; the node's ROS time at the start otherwise.
         self._origin_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
         self._tick_ns = time.monotonic_ns()
+        self.truth_readers.refresh()
         self._publish_sample()
         if not self.lockstep:
             self._tick_timer = self.create_timer(self._timing.sample_period, self._on_tick, clock=self._wall)
@@ -248,11 +254,11 @@ class PlantSimulator(LogsFinalCounters, Node):
         y = self._sensor.read(s.angle)
         msg = self._measured_msg
         msg.header.stamp = stamp
-        msg.position = [y]
+        msg.position[0] = y
         self._awaiting = True
         self._published_ns = time.monotonic_ns()
         self._measured_pub.publish(msg)
-        if self._truth_pub.get_subscription_count():        # off the critical path, and only if read
+        if self.truth_readers:                              # off the critical path, and only if read
             self._truth_pub.publish(names.fill(self._truth_msg, (
                 stamp.sec, stamp.nanosec, s.angle, s.velocity, s.acceleration, s.pressure_1, s.pressure_2,
                 s.load_torque, s.spool_position, s.applied_command, y)))
@@ -260,6 +266,8 @@ class PlantSimulator(LogsFinalCounters, Node):
 
     def _finish(self) -> None:
         self.finished = True
+        if not self.done.done():
+            self.done.set_result(self._k)
         self._awaiting = False
         if self._tick_timer is not None:
             self._tick_timer.cancel()

@@ -40,7 +40,7 @@ from ..bag.schema import message_class
 from ..bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, DEFAULT_QUEUE_SIZE, BagWriteError,
                           RecordingSummary, ThreadedBagWriter)
 from ..topics import DIAGNOSTICS, LOOP_TOPICS
-from .runtime import SPIN_SLICE, parameter_value, run_node
+from .runtime import SPIN_SLICE, parameter_value, run_node, spin_for
 
 NODE_NAME = "recorder"
 #: Topics a namespaced "all topics" recording still takes (/diagnostics: every node reports there).
@@ -368,7 +368,7 @@ def _record(node: RecorderNode, executor) -> None:
     """Spin until shutdown or a write error."""
     ctx = node.context
     while ctx.ok() and node.recorder.error is None:
-        executor.spin_once(timeout_sec=SPIN_SLICE)
+        spin_for(executor, SPIN_SLICE)
 
 
 def _close(node: RecorderNode) -> int:

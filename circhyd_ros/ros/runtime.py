@@ -2,8 +2,9 @@
 
 Facts about this rclpy (Jazzy) that shape the helpers: ``rclpy.experimental.EventsExecutor`` is
 much faster than the classic executors but its ``spin*()`` calls without a timeout never run a
-callback, and ``spin_until_future_complete`` leaks on long runs; so everything here spins with
-``spin_once(timeout_sec=...)`` in deadline loops.
+callback (nor see Ctrl-C), and the classic executors' ``spin_until_future_complete`` leaks on long
+runs; so everything here spins with finite timeouts: :func:`spin_for` (the loops) and
+:func:`spin_until` (waits on a predicate).
 """
 from __future__ import annotations
 
@@ -15,12 +16,16 @@ from types import MappingProxyType
 from typing import Callable, Mapping, Sequence
 
 import rclpy
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.context import Context
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import (Executor, ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.task import Future
 
 from ..core.params import ParameterError
 
@@ -29,6 +34,9 @@ EXECUTORS = ("events", "single", "multi")
 #: What this rclpy's EventsExecutor raises from spin_once when a SIGINT's KeyboardInterrupt hits
 #: while it converts an event's argument to Python (about once in 8-20 SIGINTs): a Ctrl-C, exit 0.
 SHUTDOWN_RACE = "Unable to convert call argument"
+
+#: The clock of the slice timers: wall time, whatever use_sim_time says.
+_STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
 #: Longest a single spin_once waits, so that shutdown and predicates are seen promptly.
 SPIN_SLICE = 0.1
@@ -47,7 +55,10 @@ def make_executor(kind: str = "events", context: Context | None = None) -> Execu
 
 def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float,
                slice_sec: float = 0.01) -> bool:
-    """Spin until ``predicate()`` holds or ``timeout`` s pass; whether it holds."""
+    """Spin until ``predicate()`` holds or ``timeout`` s pass; whether it holds.
+
+    The predicate is evaluated after every callback: for waits (discovery, a reply), not for
+    the loop itself (see :func:`spin_for`)."""
     deadline = time.monotonic() + timeout
     while not predicate():
         remaining = deadline - time.monotonic()
@@ -57,11 +68,54 @@ def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float
     return True
 
 
+def is_events_executor(executor: Executor) -> bool:
+    """Whether ``executor`` is this rclpy's (C++) EventsExecutor."""
+    return isinstance(executor, _rclpy.EventsExecutor)
+
+
+def spin_for(executor: Executor, seconds: float, until: Future | None = None) -> bool:
+    """Run callbacks for about ``seconds``, or until ``until`` is done; whether it is done.
+
+    On the EventsExecutor this is one ``spin_until_future_complete``: the callbacks run back to
+    back inside its C++ loop, without a Python round trip per event. Its timeout is only honoured when the executor
+    goes idle, so a one-shot timer ends the slice (a lock-step loop is never idle), and so does
+    ``until`` when it completes. The classic executors, whose
+    ``spin_until_future_complete`` leaks over long runs, get a ``spin_once`` deadline loop.
+    """
+    if until is not None and until.done():
+        return True
+    nodes = list(executor.get_nodes()) if is_events_executor(executor) else []
+    if nodes:
+        end_of_slice = Future()
+
+        def end(*_) -> None:
+            if not end_of_slice.done():
+                end_of_slice.set_result(None)
+
+        timer = nodes[0].create_timer(max(seconds, 1.0e-6), end, clock=_STEADY)
+        if until is not None:
+            until.add_done_callback(end)
+        try:
+            executor.spin_until_future_complete(end_of_slice, timeout_sec=max(seconds, 0.0))
+        finally:
+            nodes[0].destroy_timer(timer)
+            if until is not None:
+                until.remove_done_callback(end)
+        return until is not None and until.done()
+    deadline = time.monotonic() + seconds
+    while until is None or not until.done():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            break
+        executor.spin_once(timeout_sec=min(SPIN_SLICE, remaining))
+    return until is not None and until.done()
+
+
 def spin_forever(executor: Executor, context: Context | None = None) -> None:
-    """Spin until the context shuts down (Ctrl-C), with finite spin_once timeouts."""
+    """Spin until the context shuts down (Ctrl-C), in finite slices."""
     ctx = context or rclpy.get_default_context()
     while ctx.ok():
-        executor.spin_once(timeout_sec=SPIN_SLICE)
+        spin_for(executor, SPIN_SLICE)
 
 
 def freeze_startup_objects() -> None:

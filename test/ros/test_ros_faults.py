@@ -522,8 +522,10 @@ def test_hostile_publisher_nan_and_malformed_messages_are_rejected_counted_and_r
     assert spin_until(ros, warmed, 30.0, every=0.1)
     ros.spin_for(2 * DIAG_PERIOD + 0.2)
     t_base = time.monotonic()
-    ros.spin_for(DIAG_PERIOD + 0.1)
-    base = {n: probe.latest(n, t_base)[1] for n in ("angle_filter", "controller", "plant_sim")}
+    watched = ("angle_filter", "controller", "plant_sim")
+    assert spin_until(ros, lambda: all(probe.latest(n, t_base)[0] is not None for n in watched), 10.0), \
+        "no diagnostics report from every node after the warm-up"
+    base = {n: probe.latest(n, t_base)[1] for n in watched}
     # The attack: each kind of bad reading and estimate, and bad commands.
     bad_commands = [math.nan, math.inf, -math.inf, 1.0e3, -1.0e6]
     expected: dict[str, int] = {}

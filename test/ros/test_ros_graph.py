@@ -102,7 +102,11 @@ def test_topics_and_stamps(ros):
             p.create_subscription(JointState, names.REFERENCE, seen["reference"].append, qos),
             p.create_subscription(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, seen["diag"].append, qos),
             p.create_subscription(Float64MultiArray, names.GROUND_TRUTH, seen["truth"].append, qos)]
-    assert ros.spin_until(lambda: plant.connected() and all(s.get_publisher_count() for s in subs))
+    # Both ends: the readers see the writers, and the writers of the topics published only when
+    # read have had their matched events.
+    assert ros.spin_until(lambda: plant.connected() and all(s.get_publisher_count() for s in subs)
+                          and plant.truth_readers.count and ctrl.reference_readers.count
+                          and ctrl.diagnostic_readers.count)
     plant.start()
     assert ros.spin_until(lambda: all(len(v) >= 20 for v in seen.values()))
     stamps = [names.stamp_to_ns(m.header.stamp) for m in seen["measured"]]

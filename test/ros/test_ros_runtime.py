@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -80,3 +81,50 @@ def test_other_errors_and_codes_are_not_swallowed(case, code):
     assert "finish ran" in done.stdout
     if case == "real_error":
         assert "RuntimeError: Unable to convert call argument" in done.stderr
+
+
+# -- spin_for: slices end even when the executor is never idle -----------------------------------
+class PingPong:
+    """A topic whose every message is answered by the next one: the executor never goes idle
+    (as in lock-step). After ``stop_after`` s it stops, so that a broken slice still ends."""
+
+    def __init__(self, ros, stop_after: float = 20.0):
+        from std_msgs.msg import Float64
+        self.count = 0
+        self._stop_at = time.monotonic() + stop_after
+        self._pub = ros.probe.create_publisher(Float64, "ping", 10)
+        ros.probe.create_subscription(Float64, "ping", self._on_ping, 10)
+        assert ros.spin_until(lambda: self._pub.get_subscription_count() > 0)
+        self._pub.publish(Float64())
+
+    def _on_ping(self, msg) -> None:
+        self.count += 1
+        if time.monotonic() < self._stop_at:
+            self._pub.publish(msg)
+
+
+@pytest.mark.parametrize("kind", ["events", "single"])
+def test_spin_for_returns_under_constant_load_and_runs_the_callbacks(kind):
+    from rclpy.task import Future
+
+    from circhyd_ros.ros.runtime import spin_for
+    from test.ros.conftest import RosHarness
+    ros = RosHarness(kind)
+    try:
+        ping = PingPong(ros)
+        t0 = time.monotonic()
+        assert spin_for(ros.executor, 0.05) is False          # no future: never "done"
+        elapsed = time.monotonic() - t0
+        assert elapsed < 5.0, f"a 0.05 s slice took {elapsed:.1f} s (the EventsExecutor ignores its timeout when busy)"
+        assert ping.count > 10
+        done = Future()
+        done.set_result(True)
+        assert spin_for(ros.executor, 10.0, done) is True      # already done: at once
+        pending = Future()
+        timer = ros.probe.create_timer(0.02, lambda: pending.done() or pending.set_result(1))
+        t1 = time.monotonic()
+        assert spin_for(ros.executor, 30.0, pending) is True   # ends when the future completes
+        assert time.monotonic() - t1 < 10.0
+        ros.probe.destroy_timer(timer)
+    finally:
+        ros.close()

@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""What waking up costs on this machine: prints, never asserts.
+
+A 1 kHz loop sleeps between samples, and the work of each sample starts on a cold CPU (caches,
+frequency, a descheduled virtual CPU). This times the same work -- a fixed piece of Python
+arithmetic, and the publication of a JointState to a subscriber in the same process
+(EventsExecutor) -- after a 1 ms sleep, after a 1 ms busy wait, and back to back. The gap
+between the rows is what the graph pays per sample beyond its hot-loop cost.
+
+Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_wakeup.py``.  Sets
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST if unset; choose a ROS_DOMAIN_ID of your own.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+REPO_ROOT = Path(__file__).resolve().parents[1]
+if str(REPO_ROOT) not in sys.path:
+    sys.path.insert(0, str(REPO_ROOT))
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from circhyd_ros.ros import interfaces as names  # noqa: E402
+from circhyd_ros.ros.runtime import make_executor, spin_until  # noqa: E402
+
+PAUSE_NS = 1_000_000
+
+
+def _arithmetic() -> float:
+    total = 0.0
+    for i in range(300):
+        total += math.sin(i * 0.1)
+    return total
+
+
+def _pause(mode: str) -> None:
+    if mode == "after a 1 ms sleep":
+        time.sleep(PAUSE_NS * 1e-9)
+    elif mode == "after a 1 ms busy wait":
+        start = time.perf_counter_ns()
+        while time.perf_counter_ns() - start < PAUSE_NS:
+            pass
+
+
+def _timed(work, mode: str, repeats: int) -> np.ndarray:
+    out = []
+    for _ in range(repeats):
+        _pause(mode)
+        start = time.perf_counter_ns()
+        work()
+        out.append(time.perf_counter_ns() - start)
+    return np.array(out[repeats // 10:]) * 1e-3
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("--repeats", type=int, default=2000)
+    args = parser.parse_args()
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    ex = make_executor("events", ctx)
+    nodes = [Node("wakeup_pub", context=ctx), Node("wakeup_sub", context=ctx)]
+    try:
+        for node in nodes:
+            ex.add_node(node)
+        pub = nodes[0].create_publisher(JointState, "wakeup_joint_states", names.LOOP_QOS)
+        nodes[1].create_subscription(JointState, "wakeup_joint_states", lambda msg: None, names.LOOP_QOS)
+        if not spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0):
+            print("the subscriber did not match")
+            return 1
+        msg = names.joint_state_message("hip_joint", "position")
+
+        def publish() -> None:
+            pub.publish(msg)
+            ex.spin_once(timeout_sec=0.0)      # deliver, as the loop would
+
+        print(f"bench_wakeup: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; us, p50 / p99")
+        for title, work in (("300 math.sin in Python", _arithmetic), ("publish a JointState, deliver it", publish)):
+            print(f"  {title}:")
+            for mode in ("after a 1 ms sleep", "after a 1 ms busy wait", "back to back"):
+                t = _timed(work, mode, args.repeats)
+                print(f"    {mode:24s} {np.percentile(t, 50):7.1f} / {np.percentile(t, 99):7.1f}")
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        ctx.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
