@@ -35,6 +35,9 @@ EXECUTORS = ("events", "single", "multi")
 #: while it converts an event's argument to Python (about once in 8-20 SIGINTs): a Ctrl-C, exit 0.
 SHUTDOWN_RACE = "Unable to convert call argument"
 
+#: What rclpy raises when creating an entity on a context that has been shut down.
+RCLError = _rclpy.RCLError
+
 #: The clock of the slice timers: wall time, whatever use_sim_time says.
 _STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -92,7 +95,12 @@ def spin_for(executor: Executor, seconds: float, until: Future | None = None) ->
             if not end_of_slice.done():
                 end_of_slice.set_result(None)
 
-        timer = nodes[0].create_timer(max(seconds, 1.0e-6), end, clock=_STEADY)
+        try:
+            timer = nodes[0].create_timer(max(seconds, 1.0e-6), end, clock=_STEADY)
+        except RCLError:
+            if nodes[0].context.ok():
+                raise
+            return until is not None and until.done()      # shut down (Ctrl-C, SIGTERM) meanwhile
         if until is not None:
             until.add_done_callback(end)
         try:

@@ -128,3 +128,16 @@ def test_spin_for_returns_under_constant_load_and_runs_the_callbacks(kind):
         ros.probe.destroy_timer(timer)
     finally:
         ros.close()
+
+
+def test_spin_for_after_the_context_shut_down_returns_quietly():
+    # A SIGTERM may shut the context down between a loop's ok() check and its next slice.
+    from circhyd_ros.ros.runtime import spin_for
+    from test.ros.conftest import RosHarness
+    ros = RosHarness("events")
+    try:
+        ros.probe
+        ros.context.shutdown()
+        assert spin_for(ros.executor, 0.05) is False
+    finally:
+        ros.close()
