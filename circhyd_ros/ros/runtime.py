@@ -31,8 +31,8 @@ from ..core.params import ParameterError
 
 EXECUTORS = ("events", "single", "multi")
 
-#: What this rclpy's EventsExecutor raises from spin_once when a SIGINT's KeyboardInterrupt hits
-#: while it converts an event's argument to Python (about once in 8-20 SIGINTs): a Ctrl-C, exit 0.
+#: What this rclpy's EventsExecutor raises from spin_once when a KeyboardInterrupt hits while it
+#: converts an event's argument to Python: a Ctrl-C, exit 0 (see :class:`SigintFlag`).
 SHUTDOWN_RACE = "Unable to convert call argument"
 
 #: What rclpy raises when creating an entity on a context that has been shut down.
@@ -146,11 +146,14 @@ def parameter_value(node: Node, name: str):
 
 
 class SigintFlag:
-    """Records that SIGINT arrived, then behaves as Python's default handler (KeyboardInterrupt).
+    """Python's SIGINT handler while a node runs: it records that SIGINT arrived, and no more.
 
-    Installed before ``rclpy.init``, whose own handler chains to it. The KeyboardInterrupt it
-    raises may surface as the :data:`SHUTDOWN_RACE` error, and before rclpy's signal thread
-    has shut the context down: :attr:`received` tells that error from a real one."""
+    Installed before ``rclpy.init``, whose own handler shuts the context down and then chains
+    to it; the loops end when the context is down. Raising KeyboardInterrupt as Python's
+    default handler does would hit whatever Python code runs at that instant: a callback half
+    way, a ``Future.__del__`` (which prints an "Exception ignored" traceback and swallows it),
+    or the EventsExecutor converting an event's argument, where it surfaces as the
+    :data:`SHUTDOWN_RACE` error before the context is down (about once in 8-20 SIGINTs)."""
 
     def __init__(self) -> None:
         self.received = False
@@ -158,7 +161,6 @@ class SigintFlag:
 
     def __call__(self, signum, frame) -> None:
         self.received = True
-        raise KeyboardInterrupt
 
     def __enter__(self) -> SigintFlag:
         if threading.current_thread() is threading.main_thread():
@@ -171,7 +173,10 @@ class SigintFlag:
             self._previous = None
 
     def explains(self, exc: BaseException) -> bool:
-        """Whether ``exc`` is how this rclpy reports a Ctrl-C (or shutdown) during dispatch."""
+        """Whether ``exc`` is how this rclpy reports a Ctrl-C (or shutdown) during dispatch: a
+        callback that ran on after the context went down (its publish fails), or the race above."""
+        if isinstance(exc, RCLError) and not rclpy.ok():
+            return True
         return isinstance(exc, RuntimeError) and SHUTDOWN_RACE in str(exc) and (
             self.received or not rclpy.ok())
 
@@ -194,6 +199,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
         node = None
         executor = None
         try:
+            if sigint.received:        # before rclpy's handler was there to shut the context down
+                return 0
             try:
                 node = factory()
             except tuple(startup_errors) as exc:

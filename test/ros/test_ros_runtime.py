@@ -1,4 +1,4 @@
-"""run_node's lifecycle: how a Ctrl-C that this rclpy reports as a pybind11 error ends a node.
+"""run_node's lifecycle: how a Ctrl-C ends a node, and the exit codes.
 
 Each case runs in its own interpreter (run_node initializes the default context and installs
 signal handlers); the body stands in for an EventsExecutor dispatch interrupted by SIGINT.
@@ -19,6 +19,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = textwrap.dedent("""
     import os, signal, sys, time
     from rclpy.node import Node
+    from std_msgs.msg import Float64
     from circhyd_ros.ros.runtime import SHUTDOWN_RACE, run_node
 
     CASE = sys.argv[1]
@@ -32,17 +33,22 @@ SCRIPT = textwrap.dedent("""
         verdicts = [flag.explains(race)]
         flag.received = True
         verdicts += [flag.explains(race), flag.explains(RuntimeError("other")), rclpy.ok()]
+        from circhyd_ros.ros.runtime import RCLError
+        verdicts.append(flag.explains(RCLError("publisher's context is invalid")))   # context up: real
+        rclpy.shutdown()
+        verdicts.append(flag.explains(RCLError("publisher's context is invalid")))   # after shutdown
         print(verdicts)
         sys.exit(0)
 
     def body(node, executor):
-        if CASE == "race":
-            try:
-                os.kill(os.getpid(), signal.SIGINT)
-                time.sleep(1.0)                  # the KeyboardInterrupt arrives in here
-            except KeyboardInterrupt:
-                # what pybind11 makes of it while converting an event's argument
-                raise RuntimeError(SHUTDOWN_RACE + " '0' to Python object") from None
+        if CASE == "late_callback":              # SIGINT, then a callback publishes on the dead context
+            pub = node.create_publisher(Float64, "late", 10)
+            os.kill(os.getpid(), signal.SIGINT)
+            deadline = time.monotonic() + 10.0
+            while node.context.ok() and time.monotonic() < deadline:
+                time.sleep(0.01)                 # not interrupted: the handler only records SIGINT
+            print("slept through SIGINT", flush=True)
+            pub.publish(Float64())
         if CASE == "real_error":
             raise RuntimeError(SHUTDOWN_RACE + " '0' to Python object")
         if CASE == "exit_code":
@@ -62,16 +68,17 @@ def _run(case: str) -> subprocess.CompletedProcess:
                           text=True, timeout=60)
 
 
-def test_ctrl_c_reported_as_pybind11_conversion_error_is_a_clean_exit():
-    done = _run("race")
+def test_a_callback_after_ctrl_c_publishing_on_the_shut_down_context_is_a_clean_exit():
+    done = _run("late_callback")
     assert done.returncode == 0, done.stderr
-    assert "finish ran" in done.stdout
+    assert "slept through SIGINT" in done.stdout and "finish ran" in done.stdout
+    assert "Traceback" not in done.stderr, done.stderr
 
 
 def test_the_race_error_counts_as_ctrl_c_only_after_a_sigint_while_the_context_is_up():
     done = _run("explains")
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "[False, True, False, True]"
+    assert done.stdout.strip() == "[False, True, False, True, False, True]"
 
 
 @pytest.mark.parametrize("case, code", [("real_error", 1), ("exit_code", 3), ("finish_fails", 4)])
