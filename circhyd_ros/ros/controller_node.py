@@ -62,7 +62,8 @@ from ..core.differentiators import StateEstimate
 from ..core.params import NODE_PARAMETER_GROUPS, ReferenceParameters, TimingParameters
 from ..core.reference import trajectory_from_params
 from . import interfaces as names
-from .health import LogsFinalCounters, NodeHealth, StampSequence, Watchdog, matched, steady_clock, steady_ns
+from .health import (LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state, matched,
+                     steady_clock, steady_ns)
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
@@ -81,11 +82,7 @@ class ControllerNode(LogsFinalCounters, Node):
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        try:
-            self._params = NodeParameters(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
-        except Exception:
-            self.destroy_node()          # a bad override: leave no half-built node behind
-            raise
+        self._params = NodeParameters.of_node(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)
         self._local: ControllerNodeParameters = value(ControllerNodeParameters)
@@ -214,29 +211,11 @@ class ControllerNode(LogsFinalCounters, Node):
     def _handle(self, msg: JointState) -> None:
         self._apply_changes()
         health = self.health
-        joint = self._local.joint_name
-        i = names.joint_index(msg.name, joint)
-        if i is None:
-            health.reject("joint_missing", f"no joint {joint!r} in {list(msg.name)[:8]!r}: dropped")
+        accepted = accept_joint_state(msg, self._local.joint_name, names.JOINT_STATE_ARRAYS, "state", health,
+                                      self._stamps, need=" (needs position, velocity and effort = x3)")
+        if accepted is None:
             return
-        mismatch = names.array_mismatch(msg, names.JOINT_STATE_ARRAYS)
-        if mismatch is not None:
-            health.reject("arrays_mismatched", f"{mismatch} (needs position, velocity and effort = x3): dropped")
-            return
-        x1, x2, x3 = float(msg.position[i]), float(msg.velocity[i]), float(msg.effort[i])
-        if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3)):
-            health.reject("non_finite", f"non-finite state ({x1!r}, {x2!r}, {x3!r}): dropped")
-            return
-        stamp_ns = names.stamp_to_ns(msg.header.stamp)
-        last_ns = self._stamps.last_ns
-        verdict, missed = self._stamps.classify(stamp_ns)
-        if verdict == "repeat":
-            health.reject("stamp_repeated", f"stamp {stamp_ns} ns repeats the last one: dropped")
-            return
-        if verdict == "backwards":
-            health.reject("stamp_backwards", f"stamp {stamp_ns} ns is {(last_ns - stamp_ns) * 1e-6:.3f} ms before "
-                                             "the last accepted one: dropped")
-            return
+        (x1, x2, x3), stamp_ns, verdict, missed = accepted
         resumed = self.watchdog.feed()
         if verdict == "first":
             self._origin_ns = stamp_ns

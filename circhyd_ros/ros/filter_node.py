@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from ..core.differentiators import make_differentiator
 from ..core.params import FilterParameters, TimingParameters
 from . import interfaces as names
-from .health import LogsFinalCounters, NodeHealth, StampSequence, matched
+from .health import LogsFinalCounters, NodeHealth, StampSequence, accept_joint_state, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, FilterNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node
@@ -56,11 +56,7 @@ class AngleFilter(LogsFinalCounters, Node):
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        try:
-            self._params = NodeParameters(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
-        except Exception:
-            self.destroy_node()          # a bad override: leave no half-built node behind
-            raise
+        self._params = NodeParameters.of_node(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
         self._timing: TimingParameters = self._params.value(TimingParameters)
         self._filter_params: FilterParameters = self._params.value(FilterParameters)
         self._local: FilterNodeParameters = self._params.value(FilterNodeParameters)
@@ -132,29 +128,10 @@ class AngleFilter(LogsFinalCounters, Node):
     def _handle(self, msg: JointState) -> None:
         self._apply_changes()
         health = self.health
-        joint = self._local.joint_name
-        i = names.joint_index(msg.name, joint)
-        if i is None:
-            health.reject("joint_missing", f"no joint {joint!r} in {list(msg.name)[:8]!r}: dropped")
+        accepted = accept_joint_state(msg, self._local.joint_name, ("position",), "position", health, self._stamps)
+        if accepted is None:
             return
-        mismatch = names.array_mismatch(msg, ("position",))
-        if mismatch is not None:
-            health.reject("arrays_mismatched", f"{mismatch}: dropped")
-            return
-        y = float(msg.position[i])
-        if not math.isfinite(y):
-            health.reject("non_finite", f"non-finite position {y!r}: dropped")
-            return
-        stamp_ns = names.stamp_to_ns(msg.header.stamp)
-        last_ns = self._stamps.last_ns
-        verdict, missed = self._stamps.classify(stamp_ns)
-        if verdict == "repeat":
-            health.reject("stamp_repeated", f"stamp {stamp_ns} ns repeats the last one: dropped")
-            return
-        if verdict == "backwards":
-            health.reject("stamp_backwards", f"stamp {stamp_ns} ns is {(last_ns - stamp_ns) * 1e-6:.3f} ms before "
-                                             "the last accepted one: dropped")
-            return
+        (y,), _, verdict, missed = accepted
         estimator = self._estimator
         if verdict == "restart":
             health.event("reinit_restart", detail=f"{names.MEASURED_JOINT_STATES}: stamps went back in time for "

@@ -19,8 +19,9 @@
 from __future__ import annotations
 
 import json
+import math
 import time
-from typing import Callable, Iterable, Mapping
+from typing import Callable, Iterable, Mapping, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock
@@ -363,6 +364,42 @@ class NodeHealth:
         array.header.stamp = self.node.get_clock().now().to_msg()
         self.reports += 1
         self._pub.publish(array)
+
+
+def accept_joint_state(msg, joint: str, fields: Sequence[str], label: str, health: NodeHealth,
+                       stamps: StampSequence, need: str = "") -> tuple[list[float], int, str, int] | None:
+    """The checks of a JointState input shared by the filter and the controller.
+
+    ``joint`` must be named, the arrays must fit the names (``fields`` one value per name),
+    the values of ``fields`` for ``joint`` finite, the stamp neither repeated nor backwards
+    (:class:`StampSequence`). Returns (those values, stamp in ns, stamp verdict, samples
+    missed), or None once the rejection is counted and logged (``label`` names the values in
+    the log, ``need`` explains an array mismatch).
+    """
+    i = names.joint_index(msg.name, joint)
+    if i is None:
+        health.reject("joint_missing", f"no joint {joint!r} in {list(msg.name)[:8]!r}: dropped")
+        return None
+    mismatch = names.array_mismatch(msg, fields)
+    if mismatch is not None:
+        health.reject("arrays_mismatched", f"{mismatch}{need}: dropped")
+        return None
+    values = [float(getattr(msg, field)[i]) for field in fields]
+    if not all(math.isfinite(v) for v in values):
+        shown = repr(values[0]) if len(values) == 1 else f"({', '.join(map(repr, values))})"
+        health.reject("non_finite", f"non-finite {label} {shown}: dropped")
+        return None
+    stamp_ns = names.stamp_to_ns(msg.header.stamp)
+    last_ns = stamps.last_ns
+    verdict, missed = stamps.classify(stamp_ns)
+    if verdict == "repeat":
+        health.reject("stamp_repeated", f"stamp {stamp_ns} ns repeats the last one: dropped")
+        return None
+    if verdict == "backwards":
+        health.reject("stamp_backwards", f"stamp {stamp_ns} ns is {(last_ns - stamp_ns) * 1e-6:.3f} ms before "
+                                         "the last accepted one: dropped")
+        return None
+    return values, stamp_ns, verdict, missed
 
 
 def matched(endpoint) -> int:

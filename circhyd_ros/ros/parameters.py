@@ -126,6 +126,16 @@ class NodeParameters:
         ``(prefix, group class)`` pairs; each class at most once, no two ROS names alike.
     """
 
+    @classmethod
+    def of_node(cls, node: Node, groups: Sequence[tuple[str, type[ParameterGroup]]]) -> NodeParameters:
+        """``cls(node, groups)`` called from a node's ``__init__``: on a bad override the node is
+        destroyed before the error propagates, so no half-built node is left behind."""
+        try:
+            return cls(node, groups)
+        except Exception:
+            node.destroy_node()
+            raise
+
     def __init__(self, node: Node, groups: Sequence[tuple[str, type[ParameterGroup]]]):
         self._node = node
         self._logger = node.get_logger()

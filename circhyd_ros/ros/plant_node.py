@@ -125,11 +125,7 @@ class PlantSimulator(LogsFinalCounters, Node):
     def __init__(self, *, autostart: bool = True, max_samples: int | None = None,
                  stats_window: int = 10_000, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        try:
-            self._params = NodeParameters(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
-        except Exception:
-            self.destroy_node()          # a bad override: leave no half-built node behind
-            raise
+        self._params = NodeParameters.of_node(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)
         self._local: PlantNodeParameters = value(PlantNodeParameters)
@@ -164,7 +160,6 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._published_ns = 0         # monotonic instant of the last publication
         self._tick_ns = 0              # monotonic instant of the last tick (real time)
         self.started = False
-        self.finished = False
         self.done = Future()           # completed with the last of max_samples
         self._tick_timer = None
         self._watchdog = None
@@ -192,6 +187,11 @@ class PlantSimulator(LogsFinalCounters, Node):
     def sample_index(self) -> int:
         """Index of the last published sample."""
         return self._k
+
+    @property
+    def finished(self) -> bool:
+        """Whether the last of max_samples was published (:attr:`done` is complete)."""
+        return self.done.done()
 
     @property
     def sample_period(self) -> float:
@@ -265,7 +265,6 @@ class PlantSimulator(LogsFinalCounters, Node):
         self.stats.samples += 1
 
     def _finish(self) -> None:
-        self.finished = True
         if not self.done.done():
             self.done.set_result(self._k)
         self._awaiting = False
