@@ -9,15 +9,11 @@ from __future__ import annotations
 import signal
 import subprocess
 import time
-import uuid
 
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent
-from rclpy.context import Context
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -29,7 +25,7 @@ from circhyd_ros.bag import qos as qos_yaml
 from circhyd_ros.bag.reader import BagReader
 from circhyd_ros.ros.recorder_node import graph_topics, run_recorder
 from circhyd_ros.ros.replay_node import ReplayNode
-from circhyd_ros.ros.runtime import make_executor
+from test.ros.conftest import RosHarness
 
 from .conftest import PYTHON, plain_equal, python_env, read_with_mcap, read_with_rclpy, to_plain
 
@@ -39,42 +35,9 @@ RATE_HZ = 1000
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)   # the graph's LOOP_QOS
 
 
-class Harness:
-    def __init__(self):
-        self.context = Context()
-        rclpy.init(context=self.context, args=[])
-        self.namespace = f"/t_{uuid.uuid4().hex[:10]}"
-        self.executor = make_executor("events", self.context)
-        self.nodes = []
-
-    def node(self, name, **kw):
-        n = Node(name, context=self.context, namespace=self.namespace, **kw)
-        self.add(n)
-        return n
-
-    def add(self, n):
-        self.nodes.append(n)
-        self.executor.add_node(n)
-        return n
-
-    def spin_until(self, predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                return predicate()
-            self.executor.spin_once(timeout_sec=0.01)
-        return True
-
-    def close(self):
-        self.executor.shutdown(timeout_sec=1.0)
-        for n in reversed(self.nodes):
-            n.destroy_node()
-        self.context.try_shutdown()
-
-
 @pytest.fixture
 def h():
-    harness = Harness()
+    harness = RosHarness()
     try:
         yield harness
     finally:
@@ -228,7 +191,7 @@ def test_recorder_class_for_the_graph_runner(h, tmp_path):
     talker = h.node("talker")
     pubs = _publishers(talker)
     rec = run_recorder(h.context, tmp_path, namespace=h.namespace, compression="lz4")
-    h.add(rec.node)
+    h.adopt(rec.node)
     rec.start()
     wanted = [t for t in graph_topics(h.namespace, lockstep=True)
               if t.split("/")[-1] in ("measured_joint_states", "valve_command", "diagnostics", "clock")]
@@ -250,7 +213,7 @@ def test_replay_of_rosbag2s_file_publishes_its_parameter_events(h, shared_bag):
     replay = ReplayNode(context=h.context, namespace=h.namespace, parameter_overrides=[
         Parameter("path", value=str(shared_bag)), Parameter("wait_for_subscribers", value=True),
         Parameter("topics", value=["/parameter_events", "/events/write_split"]), Parameter("rate", value=1.0)])
-    h.add(replay)
+    h.adopt(replay)
     assert "/events/write_split" in replay.result.skipped
     assert "not installed" in replay.result.skipped["/events/write_split"]
     listener = h.node("listener")
@@ -287,7 +250,7 @@ def test_replay_paces_by_log_time_and_stops_where_a_truncated_file_ends(h, tmp_p
     listener.create_subscription(Float64, "/paced", lambda m: got.append(m.data), QoSProfile(depth=500))
     for name, rate, offset in (("paced.mcap", 2.0, 0.1), ("cut.mcap", 4.0, 0.0)):
         got.clear()
-        replay = h.add(ReplayNode(context=h.context, namespace=h.namespace, node_name=f"replay_{rate:g}",
+        replay = h.adopt(ReplayNode(context=h.context, namespace=h.namespace, node_name=f"replay_{rate:g}",
                                   parameter_overrides=[
                                       Parameter("path", value=str(tmp_path / name)), Parameter("rate", value=rate),
                                       Parameter("start_offset", value=offset),

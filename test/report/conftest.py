@@ -1,7 +1,7 @@
 """Synthetic recordings for the report tests: MCAP files laid out as rosbag2 writes them.
 
 Written with ``mcap_ros2.writer.Writer`` (profile ros2, ros2msg schemas, cdr messages), the
-circhyd_ros topics of circhyd_ros/ros/interfaces.py, labelled Float64MultiArray layouts.
+circhyd_ros topics and layouts of circhyd_ros/topics.py, labelled Float64MultiArray layouts.
 """
 from __future__ import annotations
 
@@ -10,6 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from circhyd_ros.topics import CLOCK, LOOP_TOPICS
+from circhyd_ros.topics import DIAGNOSTIC_FIELDS as DIAG_FIELDS
+from circhyd_ros.topics import GROUND_TRUTH_FIELDS as TRUTH_FIELDS
 
 SEP = "\n" + "=" * 80 + "\n"
 TIME_DEF = "int32 sec\nuint32 nanosec\n"
@@ -23,14 +27,7 @@ MULTI_DEF = ("MultiArrayLayout  layout\nfloat64[]         data\n" + SEP + "MSG: 
              "MultiArrayDimension[] dim\nuint32 data_offset\n")
 CLOCK_DEF = "builtin_interfaces/Time clock\n" + SEP + "MSG: builtin_interfaces/Time\n" + TIME_DEF
 
-TRUTH_FIELDS = ("stamp_sec", "stamp_nanosec", "angle", "velocity", "acceleration", "pressure_1",
-                "pressure_2", "load_torque", "spool_position", "applied_command", "measured_angle")
-DIAG_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "error", "sliding_surface",
-               "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
-               "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
-               "reference_jerk")
-ALL_TOPICS = ("measured_joint_states", "joint_states", "valve_command", "reference", "controller/diagnostics",
-              "plant/ground_truth", "/clock")
+ALL_TOPICS = (*LOOP_TOPICS, CLOCK)
 
 
 def _stamp(ns: int) -> dict:

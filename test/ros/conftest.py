@@ -39,16 +39,23 @@ class RosHarness:
     def add(self, factory, **kwargs):
         """``factory(context=..., namespace=<test namespace>, **kwargs)``, added to the executor."""
         kwargs.setdefault("namespace", self.namespace)
-        node = factory(context=self.context, **kwargs)
+        return self.adopt(factory(context=self.context, **kwargs))
+
+    def adopt(self, node: Node) -> Node:
+        """A node already built on :attr:`context`, added to the executor and torn down with it."""
         self.nodes.append(node)
         self.executor.add_node(node)
         return node
+
+    def node(self, name: str, **kwargs) -> Node:
+        """A plain node ``name`` in the test namespace."""
+        return self.add(lambda **kw: Node(name, **kw), **kwargs)
 
     @property
     def probe(self) -> Node:
         """A plain node for test publishers, subscriptions and clients."""
         if self._probe is None:
-            self._probe = self.add(lambda **kw: Node("probe", **kw))
+            self._probe = self.node("probe")
         return self._probe
 
     def spin_until(self, predicate, timeout: float = 5.0) -> bool:
