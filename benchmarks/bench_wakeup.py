@@ -7,6 +7,11 @@ arithmetic, and the publication of a JointState to a subscriber in the same proc
 (EventsExecutor) -- after a 1 ms sleep, after a 1 ms busy wait, and back to back. The gap
 between the rows is what the graph pays per sample beyond its hot-loop cost.
 
+Then the timing floor of a 1 kHz loop here, with no work at all: the period jitter of a plain
+``time.sleep`` loop to absolute deadlines, and of a bare rclpy steady-clock timer on an
+EventsExecutor (what the plant's tick is, minus the plant). No node can tick more evenly than
+these.
+
 Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_wakeup.py``.  Sets
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST if unset; choose a ROS_DOMAIN_ID of your own.
 """
@@ -26,12 +31,14 @@ if str(REPO_ROOT) not in sys.path:
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
+from rclpy.clock import Clock  # noqa: E402
+from rclpy.clock_type import ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from circhyd_ros.ros import interfaces as names  # noqa: E402
-from circhyd_ros.ros.runtime import make_executor, spin_until  # noqa: E402
+from circhyd_ros.ros.runtime import make_executor, spin_for, spin_until  # noqa: E402
 
 PAUSE_NS = 1_000_000
 
@@ -62,9 +69,34 @@ def _timed(work, mode: str, repeats: int) -> np.ndarray:
     return np.array(out[repeats // 10:]) * 1e-3
 
 
+def _jitter_us(stamps_ns: list[int]) -> np.ndarray:
+    return np.abs(np.diff(np.asarray(stamps_ns, dtype=float)) * 1e-3 - PAUSE_NS * 1e-3)
+
+
+def _sleep_loop(seconds: float) -> np.ndarray:
+    stamps, deadline = [], time.monotonic_ns()
+    for _ in range(int(seconds * 1e9 / PAUSE_NS)):
+        deadline += PAUSE_NS
+        wait = deadline - time.monotonic_ns()
+        if wait > 0:
+            time.sleep(wait * 1e-9)
+        stamps.append(time.monotonic_ns())
+    return _jitter_us(stamps)
+
+
+def _bare_timer(ex, node: Node, seconds: float) -> np.ndarray:
+    stamps: list[int] = []
+    timer = node.create_timer(PAUSE_NS * 1e-9, lambda: stamps.append(time.monotonic_ns()),
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+    spin_for(ex, seconds)
+    node.destroy_timer(timer)
+    return _jitter_us(stamps)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--floor-seconds", type=float, default=10.0, help="length of each timing-floor run")
     args = parser.parse_args()
     ctx = Context()
     rclpy.init(context=ctx, args=[])
@@ -90,6 +122,12 @@ def main() -> int:
             for mode in ("after a 1 ms sleep", "after a 1 ms busy wait", "back to back"):
                 t = _timed(work, mode, args.repeats)
                 print(f"    {mode:24s} {np.percentile(t, 50):7.1f} / {np.percentile(t, 99):7.1f}")
+        print(f"  timing floor, 1 kHz with no work, {args.floor_seconds:g} s: period jitter p50 / p99 / p99.9 (us)")
+        for title, jitter in (("time.sleep loop", lambda: _sleep_loop(args.floor_seconds)),
+                              ("bare rclpy timer", lambda: _bare_timer(ex, nodes[0], args.floor_seconds))):
+            j = jitter()
+            print(f"    {title:24s} {np.percentile(j, 50):7.1f} / {np.percentile(j, 99):7.1f} / "
+                  f"{np.percentile(j, 99.9):7.1f}")
     finally:
         ex.shutdown(timeout_sec=1.0)
         for node in nodes:

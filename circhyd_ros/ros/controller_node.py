@@ -19,8 +19,10 @@ service (std_srvs/Trigger) resets adaptation, integrators and filters of the run
 Bad input (counted as ``rejected.<reason>`` on ``/diagnostics`` and in
 :attr:`ControllerNode.health`, warnings throttled to one line per kind and second).  A dropped
 estimate publishes no command (the plant holds its last command for that sample; the watchdogs
-bound how long):
+bound how long).  ``joint_states`` is taken, and ``valve_command``, ``reference`` and ``controller/diagnostics``
+published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
 
+* bytes that are not a JointState: dropped (``malformed``);
 * no ``joint_name``: dropped (``joint_missing``); position, velocity and effort not one value per
   name: dropped (``arrays_mismatched``); a non-finite x1, x2 or x3: dropped (``non_finite``);
 * stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``); before
@@ -61,6 +63,7 @@ from ..core.controllers import Controller, make_controller
 from ..core.differentiators import StateEstimate
 from ..core.params import NODE_PARAMETER_GROUPS, ReferenceParameters, TimingParameters
 from ..core.reference import trajectory_from_params
+from . import cdr
 from . import interfaces as names
 from .health import (LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state, matched,
                      steady_clock, steady_ns)
@@ -71,7 +74,7 @@ from .runtime import run_node
 NODE_NAME = "controller"
 
 #: Kinds of rejected estimate (``rejected.<reason>``).
-REJECT_REASONS = ("joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
+REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
                   "internal_error")
 #: Other counted events.
 EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands")
@@ -118,11 +121,10 @@ class ControllerNode(LogsFinalCounters, Node):
                                                event_callbacks=self.diagnostic_readers.callbacks)
         self.diagnostic_readers.attach(self._diag_pub)
         self._sub = self.create_subscription(JointState, names.JOINT_STATES, self._on_state, names.LOOP_QOS,
-                                             qos_overriding_options=qos_options)
+                                             qos_overriding_options=qos_options, raw=True)
         self._reset_srv = self.create_service(Trigger, names.RESET_SERVICE, self._on_reset)
-        self._command_msg = Float64()
-        self._reference_msg = names.joint_state_message(self._local.joint_name, "position", "velocity", "effort")
-        self._diag_msg = names.labelled_message(names.DIAGNOSTIC_FIELDS)
+        self._codec = cdr.JointStateCodec([self._local.joint_name], cdr.ARRAYS)     # estimates and reference
+        self._diag_codec = cdr.LabelledArrayCodec(names.DIAGNOSTIC_FIELDS)
         check = max(self._local.estimate_timeout / 2.0, 5.0e-4)
         self._watchdog_timer = self.create_timer(check, self._on_watchdog, clock=steady_clock())
         self.get_logger().info(f"controller ready: law {self.law}, reference {value(ReferenceParameters).kind}, "
@@ -173,7 +175,7 @@ class ControllerNode(LogsFinalCounters, Node):
                 self._timing = group
             elif cls is ControllerNodeParameters:
                 self._local = group
-                self._reference_msg.name = [group.joint_name]
+                self._codec = cdr.JointStateCodec([group.joint_name], cdr.ARRAYS)
                 self.controller.valve_limit = group.valve_limit
                 self._stamps.max_missed = group.max_missed_samples
         selection = changes.get(ControllerNodeParameters)
@@ -191,13 +193,13 @@ class ControllerNode(LogsFinalCounters, Node):
         limit = self._local.valve_limit
         u = min(max(u, -limit), limit) if math.isfinite(u) else 0.0      # belt and braces
         self._last_command = u
-        self._command_msg.data = u
-        self._command_pub.publish(self._command_msg)
+        self._command_pub.publish(cdr.encode_float64(u))
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, data: bytes) -> None:
+        """A serialized joint_states message."""
         started = self.health.begin()
         try:
-            self._handle(msg)
+            self._handle(data)
         except Exception as exc:     # the last line of defence: null the valve, restart the law
             self.health.reject("internal_error", f"{type(exc).__name__}: {exc}; 0 V published, law reset",
                                level="error")
@@ -208,9 +210,14 @@ class ControllerNode(LogsFinalCounters, Node):
         finally:
             self.health.end(started)
 
-    def _handle(self, msg: JointState) -> None:
+    def _handle(self, data: bytes) -> None:
         self._apply_changes()
         health = self.health
+        try:
+            msg = self._codec.unpack(data)
+        except cdr.MalformedMessage as exc:
+            health.reject("malformed", f"not a JointState ({exc}): dropped")
+            return
         accepted = accept_joint_state(msg, self._local.joint_name, names.JOINT_STATE_ARRAYS, "state", health,
                                       self._stamps, need=" (needs position, velocity and effort = x3)")
         if accepted is None:
@@ -244,17 +251,13 @@ class ControllerNode(LogsFinalCounters, Node):
         u = self._last_command
         # Reference and diagnostics after the command (off the critical path), and only if read.
         if self.reference_readers:
-            rmsg = self._reference_msg
-            rmsg.header = msg.header
-            rmsg.position[0] = ref.angle
-            rmsg.velocity[0] = ref.velocity
-            rmsg.effort[0] = ref.acceleration    # rad/s^2, not a torque
-            self._reference_pub.publish(rmsg)
+            # effort: the reference acceleration in rad/s^2, not a torque
+            self._reference_pub.publish(self._codec.pack(msg.sec, msg.nanosec, msg.frame_id,
+                                                         (ref.angle, ref.velocity, ref.acceleration)))
             self.published[names.REFERENCE] += 1
         if self.diagnostic_readers:
-            stamp = msg.header.stamp
-            self._diag_pub.publish(names.fill(self._diag_msg, (
-                stamp.sec, stamp.nanosec, u, out.unsaturated, out.error, out.sliding_surface,
+            self._diag_pub.publish(self._diag_codec.pack((
+                msg.sec, msg.nanosec, u, out.unsaturated, out.error, out.sliding_surface,
                 out.sliding_surface_rate, out.phi_hat[0], out.phi_hat[1], out.phi_hat[2], out.proportional_gain,
                 out.equivalent, out.approaching, ref.angle, ref.velocity, ref.acceleration, ref.jerk)))
             self.published[names.CONTROLLER_DIAGNOSTICS] += 1

@@ -5,10 +5,14 @@ Subscribes ``measured_joint_states`` and, for each accepted reading of ``joint_n
 and **effort = x3, the acceleration estimate in rad/s^2 (not a torque)**, so that one stamp covers
 all three; consumers that only read position and velocity are unaffected.
 
+The loop's messages travel as serialized bytes (``raw=True``, encoded and decoded by
+:mod:`.cdr`): on the wire they are ordinary JointState messages.
+
 Bad input (each kind counted as ``rejected.<reason>`` on ``/diagnostics`` and in
 :attr:`AngleFilter.health`, warnings throttled to one line per kind and second; a dropped
 reading publishes nothing):
 
+* bytes that are not a JointState: dropped (``malformed``);
 * no ``joint_name`` in ``name``: dropped (``joint_missing``);
 * ``position`` not one value per name, or ``velocity``/``effort`` neither empty nor one per name:
   dropped (``arrays_mismatched``);
@@ -36,6 +40,7 @@ from sensor_msgs.msg import JointState
 
 from ..core.differentiators import make_differentiator
 from ..core.params import FilterParameters, TimingParameters
+from . import cdr
 from . import interfaces as names
 from .health import LogsFinalCounters, NodeHealth, StampSequence, accept_joint_state, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, FilterNodeParameters
@@ -45,7 +50,7 @@ from .runtime import run_node
 NODE_NAME = "angle_filter"
 
 #: Kinds of rejected reading (``rejected.<reason>``).
-REJECT_REASONS = ("joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
+REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
                   "estimate_non_finite", "internal_error")
 #: Other counted events.
 EVENTS = ("samples_filled", "reinit_gap", "reinit_restart")
@@ -73,8 +78,8 @@ class AngleFilter(LogsFinalCounters, Node):
         self._pub = self.create_publisher(JointState, names.JOINT_STATES, names.LOOP_QOS,
                                           qos_overriding_options=qos_options)
         self._sub = self.create_subscription(JointState, names.MEASURED_JOINT_STATES, self._on_measurement,
-                                             names.LOOP_QOS, qos_overriding_options=qos_options)
-        self._out = names.joint_state_message(self._local.joint_name, "position", "velocity", "effort")
+                                             names.LOOP_QOS, qos_overriding_options=qos_options, raw=True)
+        self._codecs(self._local.joint_name)
         self.get_logger().info(f"angle_filter ready: {self._filter_params.method} filter, joint "
                                f"{self._local.joint_name!r}")
 
@@ -90,6 +95,10 @@ class AngleFilter(LogsFinalCounters, Node):
     def subscribers(self) -> int:
         """Readers of joint_states."""
         return self._pub.get_subscription_count()
+
+    def _codecs(self, joint: str) -> None:
+        self._reading_codec = cdr.JointStateCodec([joint], ("position",))
+        self._estimate_codec = cdr.JointStateCodec([joint], cdr.ARRAYS)
 
     def reset(self) -> None:
         """Forget the estimator state and the last stamp; the next reading initialises them."""
@@ -112,22 +121,28 @@ class AngleFilter(LogsFinalCounters, Node):
                 self._timing = group
             elif cls is FilterNodeParameters:
                 self._local = group
-                self._out.name = [group.joint_name]
+                self._codecs(group.joint_name)
                 self._stamps.max_missed = group.max_missed_samples
 
-    def _on_measurement(self, msg: JointState) -> None:
+    def _on_measurement(self, data: bytes) -> None:
+        """A serialized measured_joint_states message."""
         started = self.health.begin()
         try:
-            self._handle(msg)
+            self._handle(data)
         except Exception as exc:     # the last line of defence: never let a reading stop the node
             self.health.reject("internal_error", f"{type(exc).__name__}: {exc}; estimator reset", level="error")
             self.reset()
         finally:
             self.health.end(started)
 
-    def _handle(self, msg: JointState) -> None:
+    def _handle(self, data: bytes) -> None:
         self._apply_changes()
         health = self.health
+        try:
+            msg = self._reading_codec.unpack(data)
+        except cdr.MalformedMessage as exc:
+            health.reject("malformed", f"not a JointState ({exc}): dropped")
+            return
         accepted = accept_joint_state(msg, self._local.joint_name, ("position",), "position", health, self._stamps)
         if accepted is None:
             return
@@ -156,12 +171,9 @@ class AngleFilter(LogsFinalCounters, Node):
             estimator.reset()
             self._last_reading = None
             return
-        out = self._out
-        out.header = msg.header
-        out.position[0] = est.angle
-        out.velocity[0] = est.velocity
-        out.effort[0] = est.acceleration     # x3: acceleration in rad/s^2, not a torque
-        self._pub.publish(out)
+        # x3 goes in effort: an acceleration in rad/s^2, not a torque.
+        self._pub.publish(self._estimate_codec.pack(msg.sec, msg.nanosec, msg.frame_id,
+                                                    (est.angle, est.velocity, est.acceleration)))
         self.updates += 1
 
 

@@ -28,10 +28,11 @@ from std_msgs.msg import Float64MultiArray
 from ..core.closed_loop import SERIES, ExperimentConfig, SimulationResult, experiment_metrics
 from ..core.controllers import CONTROLLERS
 from ..core.params import NODE_PARAMETER_GROUPS, ParameterGroup
+from . import cdr
 from . import interfaces as names
 from .controller_node import ControllerNode
 from .filter_node import AngleFilter
-from .node_parameters import ControllerNodeParameters, PlantNodeParameters
+from .node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters, PlantNodeParameters
 from .parameters import parameter_overrides
 from .plant_node import PlantSimulator
 from .runtime import freeze_startup_objects, make_executor, spin_for, spin_until
@@ -49,8 +50,6 @@ _run_ids = itertools.count()
 #: both layouts start with stamp_sec, stamp_nanosec.
 _TRUTH = names.GROUND_TRUTH_FIELDS[2:]
 _DIAG = names.DIAGNOSTIC_FIELDS[2:]
-_TRUTH_LABEL = names.labelled_layout(names.GROUND_TRUTH_FIELDS).dim[0].label
-_DIAG_LABEL = names.labelled_layout(names.DIAGNOSTIC_FIELDS).dim[0].label
 
 
 def node_overrides(config: ExperimentConfig, *, lockstep: bool) -> dict[str, list[Parameter]]:
@@ -83,7 +82,7 @@ class GraphRecorder(Node):
 
     TOPICS = ("truth", "estimate", "diagnostics")
 
-    def __init__(self, samples: int, sample_period: float, **kwargs):
+    def __init__(self, samples: int, sample_period: float, joint: str = DEFAULT_JOINT_NAME, **kwargs):
         super().__init__("graph_recorder", **kwargs)
         self.samples = samples
         self._period_ns = names.period_ns(sample_period)
@@ -94,10 +93,14 @@ class GraphRecorder(Node):
         self.remaining = samples * len(self.TOPICS)
         self.done = Future()             # every sample of every topic filed
         qos = names.LOOP_QOS
-        self._subs = [
-            self.create_subscription(Float64MultiArray, names.GROUND_TRUTH, self._on_truth, qos),
-            self.create_subscription(JointState, names.JOINT_STATES, self._on_estimate, qos),
-            self.create_subscription(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, self._on_diagnostics, qos),
+        self._truth_codec = cdr.LabelledArrayCodec(names.GROUND_TRUTH_FIELDS)
+        self._diag_codec = cdr.LabelledArrayCodec(names.DIAGNOSTIC_FIELDS)
+        self._estimate_codec = cdr.JointStateCodec([joint], cdr.ARRAYS)
+        self._subs = [      # serialized, decoded by circhyd_ros.ros.cdr (see there why)
+            self.create_subscription(Float64MultiArray, names.GROUND_TRUTH, self._on_truth, qos, raw=True),
+            self.create_subscription(JointState, names.JOINT_STATES, self._on_estimate, qos, raw=True),
+            self.create_subscription(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, self._on_diagnostics, qos,
+                                     raw=True),
         ]
 
     def connected(self) -> bool:
@@ -112,10 +115,11 @@ class GraphRecorder(Node):
         k = round((int(sec) * 1_000_000_000 + int(nanosec) - self.origin_ns) / self._period_ns)
         return k if 0 <= k < self.samples else None
 
-    def _file(self, topic: str, msg: Float64MultiArray, fields: str, keys: tuple[str, ...]) -> None:
-        if not msg.layout.dim or msg.layout.dim[0].label != fields:
+    def _file(self, topic: str, data: bytes, codec: cdr.LabelledArrayCodec, keys: tuple[str, ...]) -> None:
+        try:
+            values = codec.unpack(data)
+        except cdr.MalformedMessage:
             return                                  # not our nodes' layout (the run then stalls)
-        values = msg.data
         k = self._index(values[0], values[1])          # stamp_sec, stamp_nanosec come first
         if k is not None:
             series = self.series
@@ -124,17 +128,21 @@ class GraphRecorder(Node):
             self.received[topic] += 1
             self._count_down()
 
-    def _on_truth(self, msg: Float64MultiArray) -> None:
-        self._file("truth", msg, _TRUTH_LABEL, _TRUTH)
+    def _on_truth(self, data: bytes) -> None:
+        self._file("truth", data, self._truth_codec, _TRUTH)
 
-    def _on_diagnostics(self, msg: Float64MultiArray) -> None:
-        self._file("diagnostics", msg, _DIAG_LABEL, _DIAG)
+    def _on_diagnostics(self, data: bytes) -> None:
+        self._file("diagnostics", data, self._diag_codec, _DIAG)
 
-    def _on_estimate(self, msg: JointState) -> None:
-        k = self._index(msg.header.stamp.sec, msg.header.stamp.nanosec)
+    def _on_estimate(self, data: bytes) -> None:
+        try:
+            msg = self._estimate_codec.unpack(data)
+            x = (msg.position[0], msg.velocity[0], msg.effort[0])
+        except (cdr.MalformedMessage, IndexError):
+            return
+        k = self._index(msg.sec, msg.nanosec)
         if k is not None:
-            self.series["x1"][k], self.series["x2"][k], self.series["x3"][k] = (
-                msg.position[0], msg.velocity[0], msg.effort[0])
+            self.series["x1"][k], self.series["x2"][k], self.series["x3"][k] = x
             self.received["estimate"] += 1
             self._count_down()
 

@@ -29,6 +29,7 @@ from rclpy.clock_type import ClockType
 from rclpy.node import Node
 
 from . import interfaces as names
+from .cdr import JointStateView
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -366,9 +367,9 @@ class NodeHealth:
         self._pub.publish(array)
 
 
-def accept_joint_state(msg, joint: str, fields: Sequence[str], label: str, health: NodeHealth,
+def accept_joint_state(msg: JointStateView, joint: str, fields: Sequence[str], label: str, health: NodeHealth,
                        stamps: StampSequence, need: str = "") -> tuple[list[float], int, str, int] | None:
-    """The checks of a JointState input shared by the filter and the controller.
+    """The checks of a (decoded) JointState input shared by the filter and the controller.
 
     ``joint`` must be named, the arrays must fit the names (``fields`` one value per name),
     the values of ``fields`` for ``joint`` finite, the stamp neither repeated nor backwards
@@ -389,7 +390,7 @@ def accept_joint_state(msg, joint: str, fields: Sequence[str], label: str, healt
         shown = repr(values[0]) if len(values) == 1 else f"({', '.join(map(repr, values))})"
         health.reject("non_finite", f"non-finite {label} {shown}: dropped")
         return None
-    stamp_ns = names.stamp_to_ns(msg.header.stamp)
+    stamp_ns = msg.stamp_ns
     last_ns = stamps.last_ns
     verdict, missed = stamps.classify(stamp_ns)
     if verdict == "repeat":

@@ -19,10 +19,14 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   In lock-step the plant starts once ``measured_joint_states`` has a subscriber and
   ``valve_command`` a publisher.
 
+``valve_command`` is taken and ``measured_joint_states``, ``plant/ground_truth`` and ``/clock``
+published as serialized bytes (:mod:`.cdr`; ordinary messages on the wire).
+
 Bad commands and faults (throttled warnings, at most one line per kind and second; counters on
 ``/diagnostics`` and in :attr:`PlantSimulator.health`):
 
-* a non-finite command (NaN, +-inf) is rejected (``rejected.non_finite``) and replaced per
+* a non-finite command (NaN, +-inf) is rejected (``rejected.non_finite``), and so are bytes that
+  are not a Float64 (``rejected.malformed``); either is replaced per
   ``invalid_command_policy``: ``hold`` the last valid command (default) or ``null`` (0 V); it
   does not feed the command watchdog, so a stream of them nulls the valve after
   ``command_timeout``;
@@ -57,6 +61,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from ..core.params import PlantParameters, SensorParameters, TimingParameters
 from ..core.plant import NonlinearPlant, PlantState
 from ..core.sensor import AngleSensor
+from . import cdr
 from . import interfaces as names
 from .health import LogsFinalCounters, NodeHealth, Watchdog, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, PlantNodeParameters
@@ -147,10 +152,9 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._clock_pub = (self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS) if self.lockstep
                            else None)
         self._command_sub = self.create_subscription(Float64, names.VALVE_COMMAND, self._on_command,
-                                                     names.LOOP_QOS, qos_overriding_options=qos_options)
-        self._truth_msg = names.labelled_message(names.GROUND_TRUTH_FIELDS)
-        self._measured_msg = names.joint_state_message(self._local.joint_name, "position")
-        self._clock_msg = Clock()
+                                                     names.LOOP_QOS, qos_overriding_options=qos_options, raw=True)
+        self._truth_codec = cdr.LabelledArrayCodec(names.GROUND_TRUTH_FIELDS)
+        self._measured_codec = cdr.JointStateCodec([self._local.joint_name], ("position",))
 
         self._state: PlantState = self._plant.state()
         self._command = 0.0            # last valid command (V)
@@ -167,7 +171,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         # The plant is the hardware: its timers run on the steady clock, whatever use_sim_time says.
         self._wall = WallClock(clock_type=ClockType.STEADY_TIME)
         self.command_watchdog = Watchdog(self._local.command_timeout)
-        self.health = NodeHealth(self, input_name=names.VALVE_COMMAND, reasons=("non_finite",),
+        self.health = NodeHealth(self, input_name=names.VALVE_COMMAND, reasons=("non_finite", "malformed"),
                                  events=("clamped", "tick_overruns", "lockstep_timeouts"),
                                  warn_events=("clamped", "lockstep_timeouts"),
                                  period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
@@ -232,7 +236,7 @@ class PlantSimulator(LogsFinalCounters, Node):
                 self._timing = group
             elif cls is PlantNodeParameters:
                 self._local = group
-                self._measured_msg.name = [group.joint_name]
+                self._measured_codec = cdr.JointStateCodec([group.joint_name], ("position",))
                 self.command_watchdog.set_timeout(group.command_timeout)
 
     def _advance(self, command: float, delay: float) -> None:
@@ -245,22 +249,18 @@ class PlantSimulator(LogsFinalCounters, Node):
         if self.max_samples is not None and self._k >= self.max_samples:
             self._finish()
             return
-        stamp_ns = self._origin_ns + self._k * self._period_ns
-        stamp = names.ns_to_stamp(stamp_ns)
+        sec, nanosec = divmod(self._origin_ns + self._k * self._period_ns, 1_000_000_000)
         s = self._state
         if self._clock_pub is not None:
-            self._clock_msg.clock = stamp
-            self._clock_pub.publish(self._clock_msg)
+            self._clock_pub.publish(cdr.encode_clock(sec, nanosec))
         y = self._sensor.read(s.angle)
-        msg = self._measured_msg
-        msg.header.stamp = stamp
-        msg.position[0] = y
+        data = self._measured_codec.pack(sec, nanosec, "", (y,))
         self._awaiting = True
         self._published_ns = time.monotonic_ns()
-        self._measured_pub.publish(msg)
+        self._measured_pub.publish(data)
         if self.truth_readers:                              # off the critical path, and only if read
-            self._truth_pub.publish(names.fill(self._truth_msg, (
-                stamp.sec, stamp.nanosec, s.angle, s.velocity, s.acceleration, s.pressure_1, s.pressure_2,
+            self._truth_pub.publish(self._truth_codec.pack((
+                sec, nanosec, s.angle, s.velocity, s.acceleration, s.pressure_1, s.pressure_2,
                 s.load_torque, s.spool_position, s.applied_command, y)))
         self.stats.samples += 1
 
@@ -271,14 +271,16 @@ class PlantSimulator(LogsFinalCounters, Node):
         if self._tick_timer is not None:
             self._tick_timer.cancel()
 
-    def _valid_command(self, u: float) -> float:
-        """``u`` made safe to apply: non-finite replaced per the policy, beyond the limit clamped."""
-        if not math.isfinite(u):
+    def _valid_command(self, u: float | None, malformed: str = "") -> float:
+        """``u`` made safe to apply: non-finite or malformed (None, ``malformed`` says why)
+        replaced per the policy, beyond the limit clamped."""
+        if u is None or not math.isfinite(u):
             self.stats.rejected += 1
             policy = self._local.invalid_command_policy
             replacement = self._command if policy == "hold" else 0.0
-            self.health.reject("non_finite", f"non-finite valve command {u!r} replaced by {replacement:g} V "
-                                             f"(invalid_command_policy {policy})")
+            reason, what = (("malformed", f"malformed valve command ({malformed})") if u is None
+                            else ("non_finite", f"non-finite valve command {u!r}"))
+            self.health.reject(reason, f"{what} replaced by {replacement:g} V (invalid_command_policy {policy})")
             return replacement
         limit = self._plant.params.valve_limit
         if abs(u) > limit:
@@ -289,14 +291,18 @@ class PlantSimulator(LogsFinalCounters, Node):
             return clamped
         return u
 
-    def _on_command(self, msg: Float64) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """A serialized valve_command message."""
         now = time.monotonic_ns()
         if not self.started:
             return                    # nothing to answer yet
         started = self.health.begin()
-        u = msg.data
-        valid = math.isfinite(u)
-        u = self._valid_command(u)
+        try:
+            u, why = cdr.decode_float64(data), ""
+        except cdr.MalformedMessage as exc:
+            u, why = None, str(exc)
+        valid = u is not None and math.isfinite(u)
+        u = self._valid_command(u, why)
         if valid and self.command_watchdog.feed(now):
             self.health.log.info("watchdog_resume", f"valve commands are back: watchdog cleared "
                                                     f"({self.command_watchdog.trips} trip(s) so far)")

@@ -72,6 +72,7 @@ class Graph:
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, list[Path]] = {}
         self.bag = tmp_path / "run.mcap"
+        self.hung: set[str] = set()       # roles that did not exit within 20 s of SIGINT
 
     def start(self, role: str) -> None:
         args = ["--ros-args", "-r", f"__ns:={self.ns}"]
@@ -108,8 +109,9 @@ class Graph:
         for proc in procs.values():
             proc.send_signal(signal.SIGINT)
         spin_until(self.ros, lambda: all(p.poll() is not None for p in procs.values()), 20.0, every=0.01)
-        for proc in procs.values():
+        for role, proc in procs.items():
             if proc.poll() is None:          # hung: the Python stacks into its log (faulthandler)
+                self.hung.add(role)
                 proc.send_signal(signal.SIGABRT)
                 try:
                     proc.wait(5)
@@ -236,8 +238,12 @@ def _same_stream(seen: list, recorded: list) -> None:
 
 
 def _assert_clean_exits(graph: Graph, codes: dict[str, int]) -> None:
-    failed = {role: graph.output(role)[-3000:] for role, code in codes.items() if code}
-    assert not failed, (codes, failed)
+    """Every process exited 0 after its SIGINT; else the failure shows each failed log's end in full."""
+    failed = [role for role, code in codes.items() if code]
+    if failed:
+        pytest.fail(f"exit codes {codes}; hung after SIGINT (stopped with SIGABRT): {sorted(graph.hung) or 'none'}\n"
+                    + "\n".join(f"--- end of the {role} log ---\n{graph.output(role)[-6000:]}" for role in failed),
+                    pytrace=False)
 
 
 def _assert_recording_complete(graph: Graph, probe: Probe, split_wall_ns: int | None = None) -> BagReader:

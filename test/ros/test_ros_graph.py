@@ -192,6 +192,8 @@ def test_lockstep_plant_ignores_use_sim_time_for_its_own_timers(ros):
 
 
 def test_progress_is_reported():
+    # Progress is looked at between 0.05 s spin slices and reported per simulated second: 6 s
+    # leave at least one report before the end below 20,000 steps/s (about 5,000 here).
     fractions = []
-    run_graph(ExperimentConfig(duration=1.2, law="pid"), progress=fractions.append)
+    run_graph(ExperimentConfig(duration=6.0, law="pid"), progress=fractions.append)
     assert fractions[-1] == 1.0 and fractions == sorted(fractions) and len(fractions) >= 2

@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -37,13 +38,20 @@ LIMIT = ControllerNodeParameters().valve_limit
 TIMEOUT_NS = int(ControllerNodeParameters().estimate_timeout * 1e9)
 
 
-class Capture:
-    """Stands in for a Publisher: keeps (copies of) what is published."""
+def wire(msg) -> bytes:
+    """A message as the nodes' raw subscriptions receive it: serialized by rclpy."""
+    return serialize_message(msg)
 
-    def __init__(self):
+
+class Capture:
+    """Stands in for a Publisher: keeps what is published, decoded by rclpy (not by circhyd_ros.ros.cdr)."""
+
+    def __init__(self, msg_type=JointState):
+        self.msg_type = msg_type
         self.got: list = []
 
-    def publish(self, msg) -> None:
+    def publish(self, data: bytes) -> None:
+        msg = deserialize_message(data, self.msg_type)
         if isinstance(msg, Float64):
             self.got.append(msg.data)
         else:
@@ -82,7 +90,7 @@ def make_filter(ros, **params) -> AngleFilter:
 
 def make_controller(ros, clock: FakeClock | None = None, **params) -> ControllerNode:
     node = ros.add(ControllerNode, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-    node._command_pub = Capture()
+    node._command_pub = Capture(Float64)
     if clock is not None:
         node.watchdog.now_ns = clock
     return node
@@ -105,19 +113,19 @@ def test_filter_drops_each_kind_of_bad_reading_and_counts_it(ros):
         ("non_finite", reading(0, -math.inf)),
     ]
     for _, msg in bad:
-        filt._on_measurement(msg)
+        filt._on_measurement(wire(msg))
     assert filt._pub.got == [] and filt.updates == 0
     expected = {}
     for reason, _ in bad:
         expected[reason] = expected.get(reason, 0) + 1
     for reason, n in expected.items():
         assert filt.health.rejected[reason] == n, reason
-    filt._on_measurement(reading(10, 0.1))
-    filt._on_measurement(reading(10, 0.2))          # repeated stamp
-    filt._on_measurement(reading(9, 0.2))           # backwards
+    filt._on_measurement(wire(reading(10, 0.1)))
+    filt._on_measurement(wire(reading(10, 0.2)))          # repeated stamp
+    filt._on_measurement(wire(reading(9, 0.2)))           # backwards
     two = JointState(name=["knee", JOINT], position=[5.0, 0.3], velocity=[], effort=[])
     two.header.stamp = names.ns_to_stamp(11 * MS)
-    filt._on_measurement(two)                       # the joint's own entry of a multi-joint message
+    filt._on_measurement(wire(two))                       # the joint's own entry of a multi-joint message
     assert filt.health.rejected["stamp_repeated"] == 1 and filt.health.rejected["stamp_backwards"] == 1
     assert len(filt._pub.got) == 2 and filt.updates == 2
     assert filt.health.dropped == len(bad) + 2 and filt.health.rejected["internal_error"] == 0
@@ -127,13 +135,13 @@ def test_filter_bridges_short_gaps_and_reinitialises_after_long_ones(ros):
     filt = make_filter(ros, max_missed_samples=3)
     ys = {k: 0.01 * k * k for k in range(40)}
     for k in (0, 1, 2, 5):                  # 3 and 4 missed: bridged
-        filt._on_measurement(reading(k, ys[k]))
+        filt._on_measurement(wire(reading(k, ys[k])))
     reference = TrackingFilter(1e-3, FilterParameters())
     for y in (ys[0], ys[1], ys[2], ys[2] + (ys[5] - ys[2]) / 3, ys[2] + 2 * (ys[5] - ys[2]) / 3, ys[5]):
         want = reference.update(y)
     assert filt._pub.got[-1] == ((want.angle,), (want.velocity,), (want.acceleration,))
     assert filt.health.events["samples_filled"] == 2 and filt.health.events["reinit_gap"] == 0
-    filt._on_measurement(reading(10, ys[10]))      # 4 missed > 3: re-initialised from the reading
+    filt._on_measurement(wire(reading(10, ys[10])))      # 4 missed > 3: re-initialised from the reading
     assert filt._pub.got[-1] == ((ys[10],), (0.0,), (0.0,))
     assert filt.health.events["reinit_gap"] == 1 and filt.health.dropped == 0
 
@@ -141,11 +149,11 @@ def test_filter_bridges_short_gaps_and_reinitialises_after_long_ones(ros):
 def test_filter_restarts_only_after_more_than_max_missed_consecutive_earlier_stamps(ros):
     filt = make_filter(ros, max_missed_samples=4)
     for k in range(1000, 1010):
-        filt._on_measurement(reading(k, 0.2))
-    filt._on_measurement(reading(3, 0.5))           # one stale message between good ones: dropped
-    filt._on_measurement(reading(1010, 0.2))
+        filt._on_measurement(wire(reading(k, 0.2)))
+    filt._on_measurement(wire(reading(3, 0.5)))           # one stale message between good ones: dropped
+    filt._on_measurement(wire(reading(1010, 0.2)))
     for k in range(6):                              # a restarted source: 0, 1, 2, ...
-        filt._on_measurement(reading(k, 0.1))
+        filt._on_measurement(wire(reading(k, 0.1)))
     h = filt.health
     assert h.rejected["stamp_backwards"] == 1 + 4 and h.events["reinit_restart"] == 1
     assert filt._pub.got[-2] == ((0.1,), (0.0,), (0.0,))    # re-initialised at k = 4
@@ -154,18 +162,18 @@ def test_filter_restarts_only_after_more_than_max_missed_consecutive_earlier_sta
 
 def test_filter_never_publishes_a_non_finite_estimate(ros):
     filt = make_filter(ros)
-    filt._on_measurement(reading(0, 0.0))
-    filt._on_measurement(reading(1, 1.0e308))       # finite, but the filter overflows
+    filt._on_measurement(wire(reading(0, 0.0)))
+    filt._on_measurement(wire(reading(1, 1.0e308)))       # finite, but the filter overflows
     assert filt.health.rejected["estimate_non_finite"] == 1 and len(filt._pub.got) == 1
-    filt._on_measurement(reading(2, 0.25))          # restarts from this reading
-    filt._on_measurement(reading(3, 0.25))
+    filt._on_measurement(wire(reading(2, 0.25)))          # restarts from this reading
+    filt._on_measurement(wire(reading(3, 0.25)))
     assert finite_output(filt._pub.got) and filt._pub.got[-2] == ((0.25,), (0.0,), (0.0,))
 
 
 # -- controller --------------------------------------------------------------------------------
 def test_controller_drops_bad_estimates_and_publishes_nothing_for_them(ros):
     ctrl = make_controller(ros)
-    ctrl._on_state(estimate(0))
+    ctrl._on_state(wire(estimate(0)))
     bad = [
         ("joint_missing", JointState(name=["knee"], position=[0.0], velocity=[0.0], effort=[0.0])),
         ("arrays_mismatched", JointState(name=[JOINT], position=[0.0], velocity=[0.0])),
@@ -176,13 +184,13 @@ def test_controller_drops_bad_estimates_and_publishes_nothing_for_them(ros):
         ("stamp_backwards", estimate(-3)),
     ]
     for _, msg in bad:
-        ctrl._on_state(msg)
+        ctrl._on_state(wire(msg))
     assert len(ctrl._command_pub.got) == 1
     for reason in {r for r, _ in bad}:
         assert ctrl.health.rejected[reason] == sum(1 for r, _ in bad if r == reason), reason
-    ctrl._on_state(estimate(3))                     # 2 missed: stepped as consecutive
+    ctrl._on_state(wire(estimate(3)))                     # 2 missed: stepped as consecutive
     assert ctrl.health.events["samples_missed"] == 2 and ctrl.health.events["history_resets"] == 0
-    ctrl._on_state(estimate(20))                    # 16 missed: memory cleared first
+    ctrl._on_state(wire(estimate(20)))                    # 16 missed: memory cleared first
     assert ctrl.health.events["history_resets"] == 1
     assert ctrl.controller._s_rate == 0.0           # no ds/dt across the gap
     assert all(math.isfinite(u) and abs(u) <= LIMIT for u in ctrl._command_pub.got)
@@ -191,12 +199,12 @@ def test_controller_drops_bad_estimates_and_publishes_nothing_for_them(ros):
 def test_controller_non_finite_law_output_publishes_null_and_resets_the_law(ros):
     ctrl = make_controller(ros)
     for k in range(5):
-        ctrl._on_state(estimate(k, 0.01, 0.1, 0.0))
-    ctrl._on_state(estimate(5, 1.0e308, -1.0e308, 1.0e308))
+        ctrl._on_state(wire(estimate(k, 0.01, 0.1, 0.0)))
+    ctrl._on_state(wire(estimate(5, 1.0e308, -1.0e308, 1.0e308)))
     assert ctrl._command_pub.got[-1] == 0.0 and ctrl.health.events["law_non_finite"] == 1
     p = ctrl.controller.params
     assert ctrl.controller.phi_hat == [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
-    ctrl._on_state(estimate(6, 0.0, 0.0, 0.0))
+    ctrl._on_state(wire(estimate(6, 0.0, 0.0, 0.0)))
     assert math.isfinite(ctrl._command_pub.got[-1]) and ctrl._command_pub.got[-1] != 0.0
 
 
@@ -205,7 +213,7 @@ def _run(ctrl: ControllerNode, clock: FakeClock, ks, check_every_ms: int = 2, x=
     for k in ks:
         clock.ns += MS
         if k is not None:
-            ctrl._on_state(estimate(k, *x))
+            ctrl._on_state(wire(estimate(k, *x)))
         if (clock.ns // MS) % check_every_ms == 0:
             ctrl._on_watchdog()
 
@@ -282,8 +290,8 @@ def test_warnings_are_throttled_never_one_per_sample(ros):
         error = info = warning
     filt.health.log = ThrottledLog(Logger(), interval=60.0)
     for k in range(500):
-        filt._on_measurement(reading(k, math.nan))
-        filt._on_measurement(JointState(name=["knee"], position=[0.0]))
+        filt._on_measurement(wire(reading(k, math.nan)))
+        filt._on_measurement(wire(JointState(name=["knee"], position=[0.0])))
     assert filt.health.rejected["non_finite"] == 500 and filt.health.rejected["joint_missing"] == 500
     assert len(lines) == 2                          # one per kind of fault and interval
 
@@ -294,17 +302,41 @@ def test_plant_replaces_non_finite_commands_per_policy_and_clamps(ros, policy, e
     plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
         Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0)])
     plant.start()
-    plant._on_command(Float64(data=0.3))
+    plant._on_command(wire(Float64(data=0.3)))
     for bad in (math.nan, math.inf, -math.inf):
         plant._on_tick()
-        plant._on_command(Float64(data=bad))
+        plant._on_command(wire(Float64(data=bad)))
         assert plant._command == expected and plant._state.applied_command == expected
     limit = PlantParameters().valve_limit
     plant._on_tick()
-    plant._on_command(Float64(data=-1.0e6))
+    plant._on_command(wire(Float64(data=-1.0e6)))
     assert plant._command == -limit
     assert plant.health.rejected["non_finite"] == 3 and plant.health.events["clamped"] == 1
     assert plant.stats.rejected == 3 and plant.stats.clamped == 1
+    plant._on_tick()
+    plant._on_command(wire(Float64(data=0.3)))
+    for garbage in (b"", b"\x00\x01\x00\x00\x00", b"\x07" * 12):      # bytes that are no Float64
+        plant._on_tick()
+        plant._on_command(garbage)
+        assert plant._command == expected and plant._state.applied_command == expected
+    assert plant.health.rejected["malformed"] == 3 and plant.health.rejected["non_finite"] == 3
+
+
+GARBAGE = [b"", b"\x00", b"\x00\x01\x00\x00", b"\x00\x01\x00\x00" + b"\xff" * 40,
+           wire(JointState(name=[JOINT], position=[0.1]))[:30], wire(Float64(data=0.5))]
+
+
+def test_filter_and_controller_drop_bytes_that_are_not_a_joint_state(ros):
+    filt, ctrl = make_filter(ros), make_controller(ros)
+    for data in GARBAGE:
+        filt._on_measurement(data)
+        ctrl._on_state(data)
+    assert filt._pub.got == [] and ctrl._command_pub.got == []
+    for node in (filt, ctrl):
+        assert node.health.rejected["malformed"] == len(GARBAGE) and node.health.dropped == len(GARBAGE)
+    filt._on_measurement(wire(reading(0, 0.1)))       # and the next good input is handled
+    ctrl._on_state(wire(estimate(0)))
+    assert len(filt._pub.got) == 1 and len(ctrl._command_pub.got) == 1
 
 
 def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
@@ -312,11 +344,11 @@ def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
         Parameter("command_timeout", value=0.01), Parameter("diagnostics_period", value=0.0)])
     plant.start()
     assert plant.command_watchdog.state == "waiting"
-    plant._on_command(Float64(data=0.5))
+    plant._on_command(wire(Float64(data=0.5)))
     plant._on_tick()
     assert plant._command == 0.5 and plant.command_watchdog.state == "ok"
     for _ in range(3):
-        plant._on_command(Float64(data=math.nan))   # invalid commands do not feed the watchdog
+        plant._on_command(wire(Float64(data=math.nan)))   # invalid commands do not feed the watchdog
         time.sleep(0.004)
         plant._on_tick()
     time.sleep(0.012)
@@ -326,7 +358,7 @@ def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
     plant._on_tick()
     assert plant._state.applied_command == 0.0      # the joint holds
     assert plant.health.status().level == DiagnosticStatus.ERROR
-    plant._on_command(Float64(data=0.2))
+    plant._on_command(wire(Float64(data=0.2)))
     assert plant.command_watchdog.state == "ok" and plant.command_watchdog.resumes == 1
     assert plant._state.applied_command == 0.2
 
@@ -345,7 +377,7 @@ def test_every_node_reports_on_the_absolute_diagnostics_topic(ros):
     ros.probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     wanted = {f"{ros.namespace}/{n}: loop" for n in ("plant_sim", "angle_filter", "controller")}
     assert ros.spin_until(lambda: wanted <= set(got), 10.0), set(got)
-    nodes[1]._on_measurement(reading(0, math.nan))
+    nodes[1]._on_measurement(wire(reading(0, math.nan)))
     assert ros.spin_until(lambda: status_values(got[f"{ros.namespace}/angle_filter: loop"]).get(
         "rejected.non_finite") == "1", 5.0)
     values = status_values(got[f"{ros.namespace}/controller: loop"])
@@ -394,7 +426,7 @@ def bare_nodes():
     ctrl = ControllerNode(parameter_overrides=no_report, **common)
     plant = PlantSimulator(autostart=False, parameter_overrides=no_report, **common)
     filt._pub = Capture()
-    ctrl._command_pub = Capture()
+    ctrl._command_pub = Capture(Float64)
     plant.start()
     try:
         yield filt, ctrl, plant
@@ -446,7 +478,7 @@ def test_hypothesis_filter_handler(bare_nodes, stream):
     filt._pub.got.clear()
     errors = filt.health.rejected["internal_error"]
     for msg in stream:
-        filt._on_measurement(msg)
+        filt._on_measurement(wire(msg))
     assert filt.health.rejected["internal_error"] == errors
     assert finite_output(filt._pub.got)
 
@@ -463,7 +495,7 @@ def test_hypothesis_controller_handler(bare_nodes, stream, checks):
     ctrl._command_pub.got.clear()
     errors = ctrl.health.rejected["internal_error"]
     for msg, pause_ms in zip(stream, checks):
-        ctrl._on_state(msg)
+        ctrl._on_state(wire(msg))
         clock.ns += pause_ms * MS
         ctrl._on_watchdog()
     assert ctrl.health.rejected["internal_error"] == errors
@@ -477,12 +509,28 @@ def test_hypothesis_plant_command_handler(bare_nodes, commands, policy):
     plant._local = type(plant._local)(invalid_command_policy=policy)
     limit = plant._plant.params.valve_limit
     for u in commands:
-        plant._on_command(Float64(data=u))
+        plant._on_command(wire(Float64(data=u)))
         assert math.isfinite(plant._command) and abs(plant._command) <= limit
         plant._on_tick()
         s = plant._state
         assert math.isfinite(s.applied_command) and abs(s.applied_command) <= limit
         assert all(math.isfinite(v) for v in (s.angle, s.velocity, s.pressure_1, s.pressure_2))
+
+
+@SETTINGS
+@given(stream=st.lists(st.binary(max_size=96), min_size=1, max_size=10))
+def test_hypothesis_arbitrary_bytes_never_reach_the_last_line_of_defence(bare_nodes, stream):
+    filt, ctrl, plant = bare_nodes
+    errors = [filt.health.rejected["internal_error"], ctrl.health.rejected["internal_error"]]
+    limit = plant._plant.params.valve_limit
+    for data in stream:
+        filt._on_measurement(data)
+        ctrl._on_state(data)
+        plant._on_command(data)
+        assert math.isfinite(plant._command) and abs(plant._command) <= limit
+    assert [filt.health.rejected["internal_error"], ctrl.health.rejected["internal_error"]] == errors
+    assert finite_output(filt._pub.got)
+    assert all(math.isfinite(u) and abs(u) <= LIMIT for u in ctrl._command_pub.got)
 
 
 # -- hypothesis: arbitrary parameter values through the validation path --------------------------
@@ -494,7 +542,7 @@ def parameter_nodes():
     nodes = {"angle_filter": AngleFilter(**common), "controller": ControllerNode(**common),
              "plant_sim": PlantSimulator(autostart=False, **common)}
     nodes["angle_filter"]._pub = Capture()
-    nodes["controller"]._command_pub = Capture()
+    nodes["controller"]._command_pub = Capture(Float64)
     nodes["plant_sim"].start()
     try:
         yield nodes
@@ -530,11 +578,11 @@ def parameter_changes(draw, node_name):
 
 
 def _step_all(nodes, k: int) -> None:
-    nodes["angle_filter"]._on_measurement(reading(k, 0.01))
+    nodes["angle_filter"]._on_measurement(wire(reading(k, 0.01)))
     ctrl = nodes["controller"]
-    ctrl._on_state(estimate(k, 0.01, 0.0, 0.0))
+    ctrl._on_state(wire(estimate(k, 0.01, 0.0, 0.0)))
     plant = nodes["plant_sim"]
-    plant._on_command(Float64(data=ctrl._last_command))
+    plant._on_command(wire(Float64(data=ctrl._last_command)))
     plant._on_tick()
 
 
