@@ -11,6 +11,10 @@ For each executor (EventsExecutor, SingleThreadedExecutor):
 * lock-step, one process: simulated steps per second of the three nodes alone and of
   ``run_graph`` (with its recorder, setup included).
 
+``--realtime-priority N`` runs the real-time nodes with their ``realtime_priority`` parameter
+(SCHED_FIFO; needs the privilege, else each node warns and runs normally); ``--hogs N`` keeps N
+busy processes running during the real-time sections (a loaded machine; their CPU is not counted).
+
 Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_graph.py --seconds 60``.  Set
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (done here if unset) and a ROS_DOMAIN_ID of your own.
 """
@@ -90,15 +94,31 @@ def _drain_and_stop(ex, plant: PlantSimulator) -> None:
     spin_for(ex, 0.2)
 
 
-def realtime_one_process(kind: str, seconds: float) -> None:
+def _priority(priority: int) -> list[Parameter]:
+    return [Parameter("realtime_priority", value=priority)] if priority else []
+
+
+def _normal_scheduling() -> None:
+    """Every thread of this process back on the normal scheduler (after a realtime_priority run)."""
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
+
+
+def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> None:
     ctx = Context()
     rclpy.init(context=ctx, args=[])
     ns = _namespace()
     nodes = []
     ex = make_executor(kind, ctx)
     try:
-        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds))
-        nodes = [plant, AngleFilter(context=ctx, namespace=ns), ControllerNode(context=ctx, namespace=ns)]
+        rt = _priority(priority)
+        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds),
+                               parameter_overrides=rt)
+        nodes = [plant, AngleFilter(context=ctx, namespace=ns, parameter_overrides=rt),
+                 ControllerNode(context=ctx, namespace=ns, parameter_overrides=rt)]
         for node in nodes:
             ex.add_node(node)
         if not spin_until(ex, plant.connected, 10.0):
@@ -115,12 +135,14 @@ def realtime_one_process(kind: str, seconds: float) -> None:
         for node in nodes:
             node.destroy_node()
         ctx.try_shutdown()
+        _normal_scheduling()
 
 
-def realtime_three_processes(kind: str, seconds: float) -> None:
+def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> None:
     ns = _namespace()
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")])))
-    children = [subprocess.Popen([sys.executable, __file__, "--child", name, "--executor", kind, "--namespace", ns],
+    children = [subprocess.Popen([sys.executable, __file__, "--child", name, "--executor", kind, "--namespace", ns,
+                                  "--realtime-priority", str(priority)],
                                  env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
                 for name in CHILDREN]
     ctx = Context()
@@ -128,7 +150,8 @@ def realtime_three_processes(kind: str, seconds: float) -> None:
     ex = make_executor(kind, ctx)
     plant = None
     try:
-        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds))
+        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds),
+                               parameter_overrides=_priority(priority))
         ex.add_node(plant)
         # Connected, and the controller answers: wait for the children to be up.
         if not spin_until(ex, plant.connected, 30.0):
@@ -157,6 +180,7 @@ def realtime_three_processes(kind: str, seconds: float) -> None:
         if plant is not None:
             plant.destroy_node()
         ctx.try_shutdown()
+        _normal_scheduling()
         for child in children:
             if child.poll() is None:
                 child.kill()
@@ -197,9 +221,9 @@ def lockstep(kind: str, seconds: float) -> None:
     print(f"  lock-step, run_graph:     {config.samples / wall:8.0f} steps/s (recorder and setup included)")
 
 
-def child(name: str, kind: str, namespace: str) -> int:
+def child(name: str, kind: str, namespace: str, priority: int) -> int:
     rclpy.init(args=[])
-    node = CHILDREN[name](namespace=namespace)
+    node = CHILDREN[name](namespace=namespace, parameter_overrides=_priority(priority))
     ex = make_executor(kind)
     ex.add_node(node)
     try:
@@ -221,22 +245,33 @@ def main() -> int:
     parser.add_argument("--lockstep-seconds", type=float, default=5.0, help="simulated lock-step seconds")
     parser.add_argument("--executors", default="events,single", help="comma-separated: events, single")
     parser.add_argument("--skip", default="", help="comma-separated sections to skip: one,three,lockstep")
+    parser.add_argument("--realtime-priority", type=int, default=0,
+                        help="SCHED_FIFO priority of the real-time nodes (their realtime_priority; default 0: off)")
+    parser.add_argument("--hogs", type=int, default=0, help="busy processes running during the real-time sections")
     parser.add_argument("--child", choices=sorted(CHILDREN), help=argparse.SUPPRESS)
     parser.add_argument("--executor", default="events", help=argparse.SUPPRESS)
     parser.add_argument("--namespace", default="/", help=argparse.SUPPRESS)
     args = parser.parse_args()
     sys.stdout.reconfigure(line_buffering=True)
     if args.child:
-        return child(args.child, args.executor, args.namespace)
+        return child(args.child, args.executor, args.namespace, args.realtime_priority)
     skip = set(filter(None, args.skip.split(",")))
     print(f"bench_graph: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, "
-          f"real time {args.seconds:g} s, lock-step {args.lockstep_seconds:g} simulated s")
+          f"real time {args.seconds:g} s, lock-step {args.lockstep_seconds:g} simulated s"
+          + (f", realtime_priority {args.realtime_priority}" if args.realtime_priority else "")
+          + (f", {args.hogs} busy processes" if args.hogs else ""))
     for kind in filter(None, args.executors.split(",")):
         print(f"{EXECUTOR_NAMES.get(kind, kind)}:")
-        if "one" not in skip:
-            realtime_one_process(kind, args.seconds)
-        if "three" not in skip:
-            realtime_three_processes(kind, args.seconds)
+        hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
+        try:
+            if "one" not in skip:
+                realtime_one_process(kind, args.seconds, args.realtime_priority)
+            if "three" not in skip:
+                realtime_three_processes(kind, args.seconds, args.realtime_priority)
+        finally:
+            for hog in hogs:
+                hog.kill()
+                hog.wait()
         if "lockstep" not in skip:
             lockstep(kind, args.lockstep_seconds)
     return 0

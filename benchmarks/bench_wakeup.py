@@ -10,7 +10,8 @@ between the rows is what the graph pays per sample beyond its hot-loop cost.
 Then the timing floor of a 1 kHz loop here, with no work at all: the period jitter of a plain
 ``time.sleep`` loop to absolute deadlines, and of a bare rclpy steady-clock timer on an
 EventsExecutor (what the plant's tick is, minus the plant). No node can tick more evenly than
-these.
+these. ``--hogs N`` runs N busy processes meanwhile (a loaded machine), ``--realtime-priority P``
+runs the floor loops on SCHED_FIFO at P (what a node's ``realtime_priority`` does).
 
 Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_wakeup.py``.  Sets
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST if unset; choose a ROS_DOMAIN_ID of your own.
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -97,6 +99,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--repeats", type=int, default=2000)
     parser.add_argument("--floor-seconds", type=float, default=10.0, help="length of each timing-floor run")
+    parser.add_argument("--hogs", type=int, default=0, help="busy processes running during the timing floor")
+    parser.add_argument("--realtime-priority", type=int, default=0, help="SCHED_FIFO priority of the floor loops")
     args = parser.parse_args()
     ctx = Context()
     rclpy.init(context=ctx, args=[])
@@ -122,12 +126,24 @@ def main() -> int:
             for mode in ("after a 1 ms sleep", "after a 1 ms busy wait", "back to back"):
                 t = _timed(work, mode, args.repeats)
                 print(f"    {mode:24s} {np.percentile(t, 50):7.1f} / {np.percentile(t, 99):7.1f}")
-        print(f"  timing floor, 1 kHz with no work, {args.floor_seconds:g} s: period jitter p50 / p99 / p99.9 (us)")
-        for title, jitter in (("time.sleep loop", lambda: _sleep_loop(args.floor_seconds)),
-                              ("bare rclpy timer", lambda: _bare_timer(ex, nodes[0], args.floor_seconds))):
-            j = jitter()
-            print(f"    {title:24s} {np.percentile(j, 50):7.1f} / {np.percentile(j, 99):7.1f} / "
-                  f"{np.percentile(j, 99.9):7.1f}")
+        print(f"  timing floor, 1 kHz with no work, {args.floor_seconds:g} s, {args.hogs} busy processes, "
+              f"{f'SCHED_FIFO {args.realtime_priority}' if args.realtime_priority else 'normal scheduler'}: "
+              "period jitter p50 / p99 / p99.9 (us)")
+        hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
+        try:
+            if args.realtime_priority:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
+            for title, jitter in (("time.sleep loop", lambda: _sleep_loop(args.floor_seconds)),
+                                  ("bare rclpy timer", lambda: _bare_timer(ex, nodes[0], args.floor_seconds))):
+                j = jitter()
+                print(f"    {title:24s} {np.percentile(j, 50):7.1f} / {np.percentile(j, 99):7.1f} / "
+                      f"{np.percentile(j, 99.9):7.1f}")
+        finally:
+            if args.realtime_priority:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            for hog in hogs:
+                hog.kill()
+                hog.wait()
     finally:
         ex.shutdown(timeout_sec=1.0)
         for node in nodes:

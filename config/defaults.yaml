@@ -10,6 +10,7 @@ plant_sim:
     diagnostics_period: 1.0  # Period of the node's report on /diagnostics (diagnostic_msgs/DiagnosticArray: loop rate, missed deadlines, rejected inputs by reason, watchdog state); 0 = no report [s]
     invalid_command_policy: hold  # What a non-finite valve command (NaN, +-inf) is replaced by: hold = the last valid command, null = 0 V; either way it is counted and does not feed the command watchdog, so a stream of them nulls the valve after command_timeout
     command_timeout: 0.01  # Real time: with no valid valve command for this long the valve goes to null (0 V) until commands return (counted, reported on /diagnostics); checked at every tick [s]
+    realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
       computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
@@ -62,6 +63,7 @@ angle_filter:
     joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
     max_missed_samples: 5  # Stamp checks of the input: a stamp up to this many missed samples after the last accepted one is a gap that is bridged (the missed readings interpolated linearly, the estimator advanced once per sample); a longer jump re-initialises the estimator; a stamp repeating the last (within half a sample period) or earlier than it is dropped, unless more than this many consecutive messages are earlier (the source restarted: the estimator is re-initialised) [samples]
     diagnostics_period: 1.0  # Period of the node's report on /diagnostics (diagnostic_msgs/DiagnosticArray: loop rate, missed deadlines, rejected inputs by reason, watchdog state); 0 = no report [s]
+    realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
       computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
@@ -78,6 +80,7 @@ controller:
     estimate_timeout: 0.005  # Watchdog: with no valid joint_states for this long the controller publishes 0 V on valve_command (again every half timeout) until estimates return, then resumes with the law's sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands) [s]
     max_missed_samples: 5  # Stamp checks of the input: a stamp up to this many missed samples after the last accepted one is a gap that the law treats as consecutive samples (the reference still follows the stamp); a longer jump first clears the law's sample-to-sample memory (phi_hat kept); a stamp repeating the last (within half a sample period) or earlier than it is dropped, unless more than this many consecutive messages are earlier (the source restarted: the reference restarts from that stamp and the law is reset, phi_hat included) [samples]
     diagnostics_period: 1.0  # Period of the node's report on /diagnostics (diagnostic_msgs/DiagnosticArray: loop rate, missed deadlines, rejected inputs by reason, watchdog state); 0 = no report [s]
+    realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
       computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]

@@ -477,6 +477,13 @@ def _diagnostics_period() -> float:
                     0.0, 3600.0, read_only=True)
 
 
+def _realtime_priority() -> int:
+    return quantity(0, "Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads "
+                    "(the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs "
+                    "CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling",
+                    "", 0, 99, read_only=True)
+
+
 #: Filter and controller: the longest run of missed samples bridged before re-initialising.
 DEFAULT_MAX_MISSED_SAMPLES = 5
 
@@ -510,6 +517,7 @@ class PlantNodeParameters(ParameterGroup):
     command_timeout: float = quantity(
         0.01, "Real time: with no valid valve command for this long the valve goes to null (0 V) until "
         "commands return (counted, reported on /diagnostics); checked at every tick", "s", 1.0e-3, 60.0)
+    realtime_priority: int = _realtime_priority()
 
 
 @dataclass(frozen=True)
@@ -521,6 +529,7 @@ class FilterNodeParameters(ParameterGroup):
         "is bridged (the missed readings interpolated linearly, the estimator advanced once per sample)",
         "re-initialises the estimator", "the estimator is re-initialised")
     diagnostics_period: float = _diagnostics_period()
+    realtime_priority: int = _realtime_priority()
 
 
 _VALVE_LIMIT = _spec_of(PlantParameters, "valve_limit")
@@ -547,6 +556,7 @@ class ControllerNodeParameters(ParameterGroup):
         "first clears the law's sample-to-sample memory (phi_hat kept)",
         "the reference restarts from that stamp and the law is reset, phi_hat included")
     diagnostics_period: float = _diagnostics_period()
+    realtime_priority: int = _realtime_priority()
 
 
 # The parameter groups each node declares, by ROS parameter prefix ("" = no prefix).

@@ -69,7 +69,7 @@ from .health import (LogsFinalCounters, NodeHealth, StampSequence, Watchdog, acc
                      steady_clock, steady_ns)
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
-from .runtime import run_node
+from .runtime import run_node, use_realtime_priority
 
 NODE_NAME = "controller"
 
@@ -127,6 +127,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self._diag_codec = cdr.LabelledArrayCodec(names.DIAGNOSTIC_FIELDS)
         check = max(self._local.estimate_timeout / 2.0, 5.0e-4)
         self._watchdog_timer = self.create_timer(check, self._on_watchdog, clock=steady_clock())
+        use_realtime_priority(self, self._local.realtime_priority)
         self.get_logger().info(f"controller ready: law {self.law}, reference {value(ReferenceParameters).kind}, "
                                f"joint {self._local.joint_name!r}, valve limit {self._local.valve_limit:g} V")
 

@@ -45,7 +45,7 @@ from . import interfaces as names
 from .health import LogsFinalCounters, NodeHealth, StampSequence, accept_joint_state, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, FilterNodeParameters
 from .parameters import NodeParameters
-from .runtime import run_node
+from .runtime import run_node, use_realtime_priority
 
 NODE_NAME = "angle_filter"
 
@@ -80,6 +80,7 @@ class AngleFilter(LogsFinalCounters, Node):
         self._sub = self.create_subscription(JointState, names.MEASURED_JOINT_STATES, self._on_measurement,
                                              names.LOOP_QOS, qos_overriding_options=qos_options, raw=True)
         self._codecs(self._local.joint_name)
+        use_realtime_priority(self, self._local.realtime_priority)
         self.get_logger().info(f"angle_filter ready: {self._filter_params.method} filter, joint "
                                f"{self._local.joint_name!r}")
 

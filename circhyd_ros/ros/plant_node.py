@@ -66,7 +66,7 @@ from . import interfaces as names
 from .health import LogsFinalCounters, NodeHealth, Watchdog, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, PlantNodeParameters
 from .parameters import NodeParameters
-from .runtime import run_node
+from .runtime import run_node, use_realtime_priority
 
 NODE_NAME = "plant_sim"
 
@@ -182,6 +182,7 @@ class PlantSimulator(LogsFinalCounters, Node):
             self._watchdog = self.create_timer(period, self._on_watchdog, clock=self._wall)
         if autostart and not self.lockstep:
             self.start()
+        use_realtime_priority(self, self._local.realtime_priority)
         mode = "lock-step (sim time, /clock)" if self.lockstep else "real time"
         self.get_logger().info(f"plant_sim ready: {mode}, sample period {self._timing.sample_period:g} s, "
                                f"joint {self._local.joint_name!r}")

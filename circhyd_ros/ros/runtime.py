@@ -9,6 +9,7 @@ runs; so everything here spins with finite timeouts: :func:`spin_for` (the loops
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import threading
 import time
@@ -135,6 +136,30 @@ def freeze_startup_objects() -> None:
     """
     gc.collect()
     gc.freeze()
+
+
+def use_realtime_priority(node: Node, priority: int) -> bool:
+    """SCHED_FIFO at ``priority`` for every thread of this process (those started later by them
+    inherit it); whether it applied. 0 leaves the scheduling alone; a refusal (no CAP_SYS_NICE,
+    no rtprio limit) is logged as a warning and changes nothing."""
+    if priority <= 0:
+        return False
+    logger = node.get_logger()
+    threads = sorted(int(t) for t in os.listdir("/proc/self/task"))
+    try:
+        for tid in threads:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        for tid in threads:                  # all or nothing
+            try:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+        logger.warning(f"realtime_priority {priority}: SCHED_FIFO refused ({exc.strerror}); running with the "
+                       "normal scheduler (grant CAP_SYS_NICE or an rtprio limit in limits.conf)")
+        return False
+    logger.info(f"realtime_priority {priority}: SCHED_FIFO for the {len(threads)} threads of this process")
+    return True
 
 
 def parameter_value(node: Node, name: str):

@@ -288,9 +288,15 @@ def graph(ros, tmp_path):
 
 
 def _wait_flowing(ros, graph: Graph, probe: Probe, commands: int = 300) -> None:
+    """Until commands flow, both watchdogs are ok and every reader has been matched: the
+    controller's valve_command by the plant, the recorder and the probe, measured_joint_states by
+    the filter (or the test's relay) and the recorder (discovery between processes takes its time,
+    and a fault injected before the recorder matched a writer would leave nothing to compare)."""
     ok = spin_until(ros, lambda: not graph.alive() or (
         len(probe.commands) >= commands and probe.value("controller", "watchdog") == "ok"
-        and probe.value("plant_sim", "watchdog") == "ok" and probe.latest("angle_filter")[0] is not None), 30.0)
+        and probe.value("plant_sim", "watchdog") == "ok" and probe.latest("angle_filter")[0] is not None
+        and int(probe.value("controller", "subscribers") or 0) >= 3
+        and int(probe.value("plant_sim", "subscribers") or 0) >= 2), 30.0)
     assert graph.alive(), {r: graph.output(r)[-2000:] for r in graph.procs}
     assert ok, f"{len(probe.commands)} commands; diagnostics from {sorted(probe.status)}"
 

@@ -6,6 +6,7 @@ signal handlers); the body stands in for an EventsExecutor dispatch interrupted 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -148,3 +149,42 @@ def test_spin_for_after_the_context_shut_down_returns_quietly():
         assert spin_for(ros.executor, 0.05) is False
     finally:
         ros.close()
+
+
+# -- realtime_priority -------------------------------------------------------------------------
+def _policies(pid: int) -> dict[int, tuple[int, int]]:
+    """(policy, priority) of every thread of process ``pid``."""
+    out = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            out[int(tid)] = (os.sched_getscheduler(int(tid)), os.sched_getparam(int(tid)).sched_priority)
+        except OSError:          # a thread that just ended
+            pass
+    return out
+
+
+@pytest.mark.parametrize("priority", [0, 7])
+def test_realtime_priority_puts_every_thread_of_the_node_on_sched_fifo_or_says_why_not(tmp_path, priority):
+    log = tmp_path / "filter.log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen([sys.executable, "-m", "circhyd_ros.ros.filter_node", "--ros-args",
+                                 "-r", f"__ns:=/rt_{os.getpid()}_{priority}", "-p", f"realtime_priority:={priority}"],
+                                cwd=REPO_ROOT, stdout=out, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 20.0
+        while "angle_filter ready" not in log.read_text() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        time.sleep(0.3)                                    # the executor's threads are up
+        policies = _policies(proc.pid)
+        text = log.read_text()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(20)
+    assert code == 0 and "angle_filter ready" in text, text
+    assert len(policies) > 3                               # main, executor timers, DDS threads
+    if priority == 0:
+        assert "realtime_priority" not in text and set(policies.values()) == {(os.SCHED_OTHER, 0)}
+    elif "SCHED_FIFO for the" in text:                     # allowed here (root, CAP_SYS_NICE or rtprio)
+        assert set(policies.values()) == {(os.SCHED_FIFO, priority)}, policies
+    else:                                                  # refused: said so, and nothing changed
+        assert "SCHED_FIFO refused" in text and set(policies.values()) == {(os.SCHED_OTHER, 0)}, text
