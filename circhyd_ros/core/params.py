@@ -528,8 +528,18 @@ class FilterNodeParameters(ParameterGroup):
     max_missed_samples: int = _max_missed_samples(
         "is bridged (the missed readings interpolated linearly, the estimator advanced once per sample)",
         "re-initialises the estimator", "the estimator is re-initialised")
+    position_min: float = quantity(
+        -math.pi, "Plausibility check: a reading below this angle is not a joint angle (a faulty sensor or "
+        "message) and is dropped (rejected.out_of_range); by default the sensor's own range", "rad",
+        -2 * math.pi, 0.0)
+    position_max: float = quantity(
+        math.pi, "Plausibility check: a reading above this angle is dropped (rejected.out_of_range)", "rad",
+        0.0, 2 * math.pi)
     diagnostics_period: float = _diagnostics_period()
     realtime_priority: int = _realtime_priority()
+
+    def cross_field_problems(self) -> list[str]:
+        return [] if self.position_min < self.position_max else ["position_min must be below position_max"]
 
 
 _VALVE_LIMIT = _spec_of(PlantParameters, "valve_limit")
@@ -551,6 +561,10 @@ class ControllerNodeParameters(ParameterGroup):
         "sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when "
         "use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands)", "s",
         1.0e-3, 60.0, read_only=True)
+    resume_ramp_time: float = quantity(
+        0.05, "Re-engagement after the estimate watchdog tripped: the published command is the law's output "
+        "scaled from 0 to 1 linearly over this time (estimate stamps) from the first estimate back, so that a "
+        "tracking error grown during the outage is not answered by a step; 0 = no ramp", "s", 0.0, 5.0)
     max_missed_samples: int = _max_missed_samples(
         "the law treats as consecutive samples (the reference still follows the stamp)",
         "first clears the law's sample-to-sample memory (phi_hat kept)",

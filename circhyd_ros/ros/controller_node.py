@@ -43,8 +43,9 @@ publishes 0 V at once and at every further check (``watchdog: tripped``, level E
 with :meth:`~circhyd_ros.core.controllers.Controller.reset_memory`: the ds/dt backward difference
 and its low-pass (sliding-mode laws), the PID integrator, derivative filter and previous error
 are cleared; phi_hat (bounded by the projection (21)) and the reference time origin are kept, so
-theta_d continues at the stamp (after a long outage the error, hence the first commands, can be
-large; they stay within ``valve_limit``).  Under ``use_sim_time`` (lock-step) the age is measured
+theta_d continues at the stamp.  After a long outage the error can be large, so the command
+re-engages over ``resume_ramp_time`` (default 50 ms, 0 = off): the law's output scaled by
+(j + 1) / n on the j-th of the n samples (by stamp), then unscaled; always within ``valve_limit``.  Under ``use_sim_time`` (lock-step) the age is measured
 in sim time, which advances only when the plant does: the watchdog cannot fire while the plant
 waits for commands, only if the plant advances without estimates (it then proceeds with null).
 The watchdog arms on the first estimate (``waiting`` before: no command is published).
@@ -94,6 +95,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self.law = self._local.law
         self.controller = self._make(self.law)
         self._origin_ns: int | None = None
+        self._ramp_from_ns: int | None = None     # stamp of the first estimate after a watchdog trip
         self._last_command = 0.0
         self.updates = 0
         self.published = {names.REFERENCE: 0, names.CONTROLLER_DIAGNOSTICS: 0}
@@ -237,6 +239,8 @@ class ControllerNode(LogsFinalCounters, Node):
                    else f"{missed} samples missed (more than max_missed_samples = {self._stamps.max_missed})")
             health.event("history_resets", detail=f"{why}: law memory cleared (phi_hat kept)", level="info")
             self.controller.reset_memory()
+            if resumed and self._local.resume_ramp_time > 0.0:
+                self._ramp_from_ns = stamp_ns
         if missed:
             health.event("samples_missed", missed)
         k = round((stamp_ns - self._origin_ns) / self._period_ns)
@@ -248,6 +252,8 @@ class ControllerNode(LogsFinalCounters, Node):
                          f"({x1!r}, {x2!r}, {x3!r}): 0 V published, law reset", level="error")
             self.controller.reset()
             u = 0.0
+        if self._ramp_from_ns is not None:
+            u *= self._ramp_scale(stamp_ns)
         self._publish_command(u)
         u = self._last_command
         # Reference and diagnostics after the command (off the critical path), and only if read.
@@ -263,6 +269,17 @@ class ControllerNode(LogsFinalCounters, Node):
                 out.equivalent, out.approaching, ref.angle, ref.velocity, ref.acceleration, ref.jerk)))
             self.published[names.CONTROLLER_DIAGNOSTICS] += 1
         self.updates += 1
+
+    def _ramp_scale(self, stamp_ns: int) -> float:
+        """The factor on the law's output while re-engaging after a trip: (j + 1) / n for the j-th
+        sample of the n in resume_ramp_time, then 1 (and the ramp ends)."""
+        ramp = self._local.resume_ramp_time
+        elapsed = (stamp_ns - self._ramp_from_ns) * 1e-9 + self._timing.sample_period
+        scale = elapsed / ramp if ramp > 0.0 else 1.0
+        if scale >= 1.0:
+            self._ramp_from_ns = None
+            return 1.0
+        return max(scale, 0.0)
 
     def _on_watchdog(self) -> None:
         """The estimate watchdog (steady-clock timer): trip, and publish 0 V while tripped."""

@@ -16,7 +16,8 @@ reading publishes nothing):
 * no ``joint_name`` in ``name``: dropped (``joint_missing``);
 * ``position`` not one value per name, or ``velocity``/``effort`` neither empty nor one per name:
   dropped (``arrays_mismatched``);
-* non-finite position: dropped (``non_finite``);
+* non-finite position: dropped (``non_finite``); a position outside [``position_min``,
+  ``position_max``] (default the sensor's range, +-pi): dropped as implausible (``out_of_range``);
 * stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``);
 * stamp before the last accepted one: dropped (``stamp_backwards``), unless more than
   ``max_missed_samples`` consecutive readings are: the source restarted, the estimator is
@@ -50,8 +51,8 @@ from .runtime import run_node, use_realtime_priority
 NODE_NAME = "angle_filter"
 
 #: Kinds of rejected reading (``rejected.<reason>``).
-REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
-                  "estimate_non_finite", "internal_error")
+REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "out_of_range", "stamp_repeated",
+                  "stamp_backwards", "estimate_non_finite", "internal_error")
 #: Other counted events.
 EVENTS = ("samples_filled", "reinit_gap", "reinit_restart")
 
@@ -144,7 +145,9 @@ class AngleFilter(LogsFinalCounters, Node):
         except cdr.MalformedMessage as exc:
             health.reject("malformed", f"not a JointState ({exc}): dropped")
             return
-        accepted = accept_joint_state(msg, self._local.joint_name, ("position",), "position", health, self._stamps)
+        local = self._local
+        accepted = accept_joint_state(msg, local.joint_name, ("position",), "position", health, self._stamps,
+                                      position_limits=(local.position_min, local.position_max))
         if accepted is None:
             return
         (y,), _, verdict, missed = accepted

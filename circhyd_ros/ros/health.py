@@ -368,12 +368,14 @@ class NodeHealth:
 
 
 def accept_joint_state(msg: JointStateView, joint: str, fields: Sequence[str], label: str, health: NodeHealth,
-                       stamps: StampSequence, need: str = "") -> tuple[list[float], int, str, int] | None:
+                       stamps: StampSequence, need: str = "",
+                       position_limits: tuple[float, float] | None = None) -> tuple[list[float], int, str, int] | None:
     """The checks of a (decoded) JointState input shared by the filter and the controller.
 
     ``joint`` must be named, the arrays must fit the names (``fields`` one value per name),
     the values of ``fields`` for ``joint`` finite, the stamp neither repeated nor backwards
-    (:class:`StampSequence`). Returns (those values, stamp in ns, stamp verdict, samples
+    (:class:`StampSequence`), and the position within ``position_limits`` (min, max) if given.
+    Returns (those values, stamp in ns, stamp verdict, samples
     missed), or None once the rejection is counted and logged (``label`` names the values in
     the log, ``need`` explains an array mismatch).
     """
@@ -389,6 +391,11 @@ def accept_joint_state(msg: JointStateView, joint: str, fields: Sequence[str], l
     if not all(math.isfinite(v) for v in values):
         shown = repr(values[0]) if len(values) == 1 else f"({', '.join(map(repr, values))})"
         health.reject("non_finite", f"non-finite {label} {shown}: dropped")
+        return None
+    if position_limits is not None and not position_limits[0] <= float(msg.position[i]) <= position_limits[1]:
+        low, high = position_limits
+        health.reject("out_of_range", f"position {float(msg.position[i])!r} rad outside [position_min, position_max]"
+                                      f" = [{low:g}, {high:g}]: dropped")
         return None
     stamp_ns = msg.stamp_ns
     last_ns = stamps.last_ns

@@ -111,6 +111,8 @@ def test_filter_drops_each_kind_of_bad_reading_and_counts_it(ros):
         ("arrays_mismatched", JointState(name=[JOINT], position=[0.1], velocity=[0.0, 1.0])),
         ("non_finite", reading(0, math.nan)),
         ("non_finite", reading(0, -math.inf)),
+        ("out_of_range", reading(0, 1.0e10)),                                     # finite but no angle
+        ("out_of_range", reading(0, -3.2)),                                       # beyond -pi
     ]
     for _, msg in bad:
         filt._on_measurement(wire(msg))
@@ -163,10 +165,16 @@ def test_filter_restarts_only_after_more_than_max_missed_consecutive_earlier_sta
 def test_filter_never_publishes_a_non_finite_estimate(ros):
     filt = make_filter(ros)
     filt._on_measurement(wire(reading(0, 0.0)))
-    filt._on_measurement(wire(reading(1, 1.0e308)))       # finite, but the filter overflows
+    filt._on_measurement(wire(reading(1, 1.0e308)))       # finite, but no angle: never reaches the filter
+    assert filt.health.rejected["out_of_range"] == 1 and len(filt._pub.got) == 1
+    estimator = filt._estimator
+    healthy_update = estimator.update
+    estimator.update = lambda y: healthy_update(y * 1.0e308 * 10)      # an estimator that overflows
+    filt._on_measurement(wire(reading(2, 0.5)))
     assert filt.health.rejected["estimate_non_finite"] == 1 and len(filt._pub.got) == 1
-    filt._on_measurement(wire(reading(2, 0.25)))          # restarts from this reading
-    filt._on_measurement(wire(reading(3, 0.25)))
+    estimator.update = healthy_update
+    filt._on_measurement(wire(reading(3, 0.25)))          # restarts from this reading
+    filt._on_measurement(wire(reading(4, 0.25)))
     assert finite_output(filt._pub.got) and filt._pub.got[-2] == ((0.25,), (0.0,), (0.0,))
 
 
@@ -255,6 +263,27 @@ def test_controller_watchdog_nulls_the_valve_and_resumes_with_cleared_memory(ros
         assert isinstance(c, Pid)
         e = ctrl._trajectory.sample(130e-3).angle - 0.01
         assert c._integral == pytest.approx(c.params.ki * e * 1e-3)     # one step since the resume
+
+
+@pytest.mark.parametrize("law", ["afsmc", "pid"])
+def test_controller_re_engages_over_resume_ramp_time_after_a_trip(ros, law):
+    # Two controllers fed the same estimates: without the ramp and with a 10-sample ramp. The law
+    # does not see its published command, so the ramped commands are the law's scaled by 1/10..10/10.
+    runs = {}
+    for ramp in (0.0, 0.01):
+        clock = FakeClock()
+        ctrl = make_controller(ros, clock, law=law, diagnostics_period=0.0, resume_ramp_time=ramp)
+        _run(ctrl, clock, range(100))
+        sent = len(ctrl._command_pub.got)
+        _run(ctrl, clock, [None] * 30)                 # the watchdog trips
+        assert ctrl.watchdog.trips == 1
+        _run(ctrl, clock, range(130, 150))             # estimates are back
+        runs[ramp] = ctrl._command_pub.got[:sent], [u for u in ctrl._command_pub.got[sent:] if u != 0.0]
+    (before_0, after_0), (before_r, after_r) = runs[0.0], runs[0.01]
+    assert before_r == before_0 and len(after_r) == len(after_0) == 20      # no ramp at the first start
+    assert after_0[0] != 0.0 and all(abs(u) <= LIMIT for u in after_r)
+    assert after_r[:10] == pytest.approx([u * (j + 1) / 10 for j, u in enumerate(after_0[:10])], rel=1e-9)
+    assert after_r[10:] == after_0[10:]
 
 
 def test_watchdog_unit_rules():
