@@ -146,11 +146,11 @@ class Probe:
 
     def __init__(self, ros, *, ground_truth: bool = False):
         self.ros = ros
-        self.commands: list[tuple[float, bytes]] = []
-        self.command_wall_ns: list[int] = []
+        self.commands: list[tuple[float, int, bytes]] = []    # monotonic, wall (the recorder's clock), bytes
         self.truth: list[tuple[float, bytes]] = []
         self.status: dict[str, list[tuple[float, DiagnosticStatus]]] = {}
-        self._commands: list[tuple[float, float]] = []       # decoded, once
+        self._commands: list[tuple[float, int, float]] = []  # decoded, once
+        self._decoded_upto = 0
         self._truth: list[tuple[float, dict[str, float]]] = []
         node = ros.probe
         node.create_subscription(Float64, names.VALVE_COMMAND, self._on_command, READER_QOS, raw=True)
@@ -160,8 +160,7 @@ class Probe:
         node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag, 100)
 
     def _on_command(self, data: bytes) -> None:
-        self.commands.append((time.monotonic(), data))
-        self.command_wall_ns.append(time.time_ns())          # the recorder's log_time clock
+        self.commands.append((time.monotonic(), time.time_ns(), data))
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
@@ -178,16 +177,23 @@ class Probe:
     def value(self, node: str, key: str, since: float = -math.inf) -> str | None:
         return self.latest(node, since)[1].get(key)
 
-    def _decoded(self) -> list[tuple[float, float]]:
-        for t, d in self.commands[len(self._commands):]:
-            self._commands.append((t, deserialize_message(d, Float64).data))
+    def _decoded(self) -> list[tuple[float, int, float]]:
+        """The commands that decode as Float64 (a hostile writer's garbage bytes do not)."""
+        for t, wall, d in self.commands[self._decoded_upto:]:
+            value = _decode(d, Float64)
+            if value is not None:
+                self._commands.append((t, wall, value.data))
+        self._decoded_upto = len(self.commands)
         return self._commands
 
+    def commands_by_wall_time(self) -> list[tuple[int, float]]:
+        return [(wall, u) for _, wall, u in self._decoded()]
+
     def command_values(self, since: float = -math.inf, until: float = math.inf) -> list[float]:
-        return [u for t, u in self._decoded() if since <= t <= until]
+        return [u for t, _, u in self._decoded() if since <= t <= until]
 
     def first_command(self, predicate, since: float) -> float | None:
-        return next((t for t, u in self._decoded() if t >= since and predicate(u)), None)
+        return next((t for t, _, u in self._decoded() if t >= since and predicate(u)), None)
 
     def truth_rows(self, since: float = -math.inf) -> list[tuple[float, dict[str, float]]]:
         for t, d in self.truth[len(self._truth):]:
@@ -208,8 +214,22 @@ def spin_until(ros, predicate, timeout: float, every: float = 0.05) -> bool:
             ros.executor.spin_once(timeout_sec=0.01)
 
 
+def _decode(data: bytes, cls):
+    """``data`` deserialized by rclpy, or None if it is no ``cls`` (garbage from the hostile writer)."""
+    try:
+        return deserialize_message(data, cls)
+    except RuntimeError:               # rclpy's RMWError: "failed to deserialize ROS message"
+        return None
+
+
 def _read(path: Path, topic: str, cls) -> list:
-    return [deserialize_message(m.data, cls) for m in BagReader(path).messages([topic])]
+    """The recorded messages of ``topic`` that decode as ``cls``."""
+    decoded = (_decode(m.data, cls) for m in BagReader(path).messages([topic]))
+    return [m for m in decoded if m is not None]
+
+
+def _undecodable(path: Path, topic: str, cls) -> int:
+    return sum(1 for m in BagReader(path).messages([topic]) if _decode(m.data, cls) is None)
 
 
 def _stamp_index(ns: int) -> int:
@@ -264,9 +284,9 @@ def _assert_recording_complete(graph: Graph, probe: Probe, split_wall_ns: int | 
     truth_k = [_stamp_index(int(d["stamp_sec"]) * 1_000_000_000 + int(d["stamp_nanosec"])) for d in truth]
     gaps = [(a, b) for a, b in zip(truth_k, truth_k[1:]) if b != a + 1]
     assert not gaps, f"the recording of ground truth has gaps {gaps[:5]}"
-    recorded = [(m.log_time, deserialize_message(m.data, Float64).data)
-                for m in BagReader(graph.bag).messages([f"{ns}/{names.VALVE_COMMAND}"])]
-    seen = list(zip(probe.command_wall_ns, probe.command_values()))
+    recorded = [(m.log_time, value.data) for m in BagReader(graph.bag).messages([f"{ns}/{names.VALVE_COMMAND}"])
+                if (value := _decode(m.data, Float64)) is not None]
+    seen = probe.commands_by_wall_time()
     split = split_wall_ns if split_wall_ns is not None else math.inf
     for part in ((lambda t: t < split), (lambda t: t >= split)) if split_wall_ns is not None else (lambda t: True,):
         # The controller's commands only (finite, within the limit): a hostile writer's interleave
@@ -497,6 +517,13 @@ def _bad_readings(stamp_ns: int) -> list[tuple[str, JointState]]:
             ("stamp_backwards", js([JOINT], [0.2], [0.0], [0.0], stamp=1_000_000_000))]
 
 
+#: The hostile writer's bytes that no rclpy nor circhyd_ros decodes: truncated headers, a count
+#: beyond the data, a Float64 cut short.
+GARBAGE = {names.MEASURED_JOINT_STATES: [b"\x00\x01\x00\x00\x05", b"\x00\x01\x00\x00" + b"\xff" * 40],
+           names.JOINT_STATES: [b"\x00\x01\x00\x00\x05", b"\x00\x01\x00\x00" + b"\xff" * 40],
+           names.VALVE_COMMAND: [b"\x00\x01\x00\x00\x05", b"\x00\x01\x00\x00\x01\x02\x03"]}
+
+
 def _log_times(output: str, needle: str) -> list[float]:
     """Wall times (s) of the log lines containing ``needle`` (``[LEVEL] [sec.nsec] [node]: ...``)."""
     return [float(line.split("] [", 1)[1].split("]", 1)[0]) for line in output.splitlines() if needle in line]
@@ -551,13 +578,22 @@ def test_hostile_publisher_nan_and_malformed_messages_are_rejected_counted_and_r
     for u in bad_commands:
         hostile[commands].publish(Float64(data=u))
         ros.spin_for(0.015)
-    reasons = ("joint_missing", "arrays_mismatched", "non_finite", "stamp_backwards", "stamp_repeated")
+    # Bytes that are no message at all, published raw on the typed topics (what a broken serializer
+    # or a corrupted sender would put on the wire).
+    for topic, blobs in GARBAGE.items():
+        for blob in blobs:
+            hostile[topic].publish(blob)
+            ros.spin_for(0.015)
+    expected["malformed"] = len(GARBAGE[readings])
+    reasons = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "stamp_backwards", "stamp_repeated")
 
     def counted() -> bool:
         return all(int(probe.value(n, f"rejected.{r}") or -1) - int(base[n][f"rejected.{r}"]) >= expected.get(r, 0)
                    for n in ("angle_filter", "controller") for r in reasons) and \
             int(probe.value("plant_sim", "clamped")) - int(base["plant_sim"]["clamped"]) >= 2 and \
-            int(probe.value("plant_sim", "rejected.non_finite")) - int(base["plant_sim"]["rejected.non_finite"]) >= 3
+            int(probe.value("plant_sim", "rejected.non_finite")) - int(base["plant_sim"]["rejected.non_finite"]) >= 3 \
+            and int(probe.value("plant_sim", "rejected.malformed")) - int(base["plant_sim"]["rejected.malformed"]) \
+            >= len(GARBAGE[commands])
     assert spin_until(ros, counted, 10.0)
     ros.spin_for(2 * DIAG_PERIOD + 0.1)           # and not more
     assert graph.alive()
@@ -573,6 +609,7 @@ def test_hostile_publisher_nan_and_malformed_messages_are_rejected_counted_and_r
     assert int(plant["rejected.non_finite"]) - int(base["plant_sim"]["rejected.non_finite"]) == 3
     assert int(plant["clamped"]) - int(base["plant_sim"]["clamped"]) == 2
     assert int(plant["rejected.non_finite"]) == 3            # the controller never sent one
+    assert int(plant["rejected.malformed"]) == len(GARBAGE[commands])
     # Valve commands: the hostile ones, otherwise only finite ones within the limit; the valve
     # itself only ever got finite commands within the limit.
     seen = [u for u in probe.command_values() if u != 20.0]
@@ -590,6 +627,8 @@ def test_hostile_publisher_nan_and_malformed_messages_are_rejected_counted_and_r
     assert sorted(u for u in odd if math.isfinite(u) and u != 20.0) == [-1.0e6, 1.0e3]
     assert sum(1 for u in odd if math.isnan(u)) == 1 and sum(1 for u in odd if math.isinf(u)) == 2
     assert sum(1 for u in odd if u == 20.0) <= warm_sent[commands]
+    for topic, cls in ((readings, JointState), (estimates, JointState), (commands, Float64)):
+        assert _undecodable(graph.bag, f"{graph.ns}/{topic}", cls) == len(GARBAGE[topic]), topic
     for topic in (readings, estimates):
         msgs = _read(graph.bag, f"{graph.ns}/{topic}", JointState)
         odd = [m for m in msgs if list(m.name) != ["warm_up"] and (
