@@ -43,6 +43,13 @@ STALL_TIMEOUT = 10.0
 CONNECT_TIMEOUT = 10.0
 #: Real time: wall seconds to wait for the last messages after the plant's last sample.
 DRAIN_TIME = 0.5
+#: Lock-step with a recording: messages queued for the file above which the graph pauses (the
+#: writer thread then has the GIL to itself), and the longest pause at a time (well below the
+#: plant's lockstep_timeout, so that a pause never counts as a missing command).
+RECORD_BACKLOG = 20_000
+RECORD_PAUSE = 0.2
+#: Wall seconds of one spin slice of the run loop (progress, stall and backlog checks between them).
+SLICE = 0.05
 
 _run_ids = itertools.count()
 
@@ -153,18 +160,35 @@ class GraphRecorder(Node):
 
 
 def _spin_until_recorded(ex, context: Context, plant: PlantSimulator, recorder: GraphRecorder, realtime: bool,
-                         progress: Callable[[float], None] | None, sample_period: float) -> None:
-    """Spin until every sample is recorded (real time: or the plant stopped and the rest drained)."""
+                         progress: Callable[[float], None] | None, sample_period: float,
+                         backlog: Callable[[], int] | None = None) -> None:
+    """Spin until every sample is recorded (real time: or the plant stopped and the rest drained).
+
+    ``backlog``: messages the recording has yet to write. In lock-step the graph can outrun the
+    file (it is simulated time); above :data:`RECORD_BACKLOG` it pauses up to
+    :data:`RECORD_PAUSE` at a time until the writer caught up, so that nothing is dropped. In
+    real time it never waits: a recording that cannot keep up drops and counts."""
     n = recorder.samples
     every = max(1, int(round(1.0 / sample_period)))
     reported = 0
     last, last_change = -1, time.monotonic()
     drain_until = None
     clock = time.monotonic
-    while not spin_for(ex, 0.05, recorder.done):
+    slice_sec = SLICE
+    while not spin_for(ex, slice_sec, recorder.done):
         now = clock()
         if not context.ok():
             raise KeyboardInterrupt("ROS context shut down during the run")
+        if backlog is not None and not realtime:
+            queued = backlog()
+            if queued > RECORD_BACKLOG:       # pause, then spin in short slices until it caught up
+                pause_until = now + RECORD_PAUSE
+                while backlog() > RECORD_BACKLOG // 4 and clock() < pause_until:
+                    time.sleep(0.005)
+                slice_sec = SLICE / 10.0
+                now = last_change = clock()   # a pause is no stall
+            elif queued < RECORD_BACKLOG // 4:
+                slice_sec = SLICE
         done = recorder.recorded
         if done != last:
             last, last_change = done, now
@@ -270,7 +294,8 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         freeze_startup_objects()
         plant.start()
         recorder.origin_ns = plant.origin_ns
-        _spin_until_recorded(ex, context, plant, recorder, realtime, progress, T)
+        _spin_until_recorded(ex, context, plant, recorder, realtime, progress, T,
+                             backlog=None if bag is None else (lambda: bag.writer.pending))
         series = recorder.series
         stats = plant.stats.summary(T)
         if bag is not None:

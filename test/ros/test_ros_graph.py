@@ -59,6 +59,34 @@ def test_lockstep_recording_holds_every_published_message(tmp_path):
     assert {k: v for k, v in graph.metrics.items() if k != "recording"} == core.metrics
 
 
+def test_lockstep_recording_waits_for_a_slow_disk_instead_of_dropping(tmp_path, monkeypatch):
+    """Lock-step outruns a slow file (simulated time): the graph waits for the writer, drops nothing."""
+    import time
+
+    from circhyd_ros.bag import writer as bag_writer
+    from circhyd_ros.ros import graph as graph_module
+
+    write = bag_writer.McapBagWriter.write
+
+    def slow_write(self, *args, **kwargs):
+        time.sleep(2.0e-4)                  # 0.2 ms a message, GIL released: a slow disk
+        return write(self, *args, **kwargs)
+
+    init = bag_writer.ThreadedBagWriter.__init__
+    monkeypatch.setattr(bag_writer.McapBagWriter, "write", slow_write)
+    monkeypatch.setattr(bag_writer.ThreadedBagWriter, "__init__",
+                        lambda self, path, **kw: init(self, path, **{**kw, "queue_size": 3000}))
+    monkeypatch.setattr(graph_module, "RECORD_BACKLOG", 1000)
+    config = ExperimentConfig(duration=1.5, law="pid")      # ~10,500 messages, ~2 s of writing
+    result = run_graph(config, record_dir=tmp_path, namespace="/slow_disk")
+    rec = result.metrics["recording"]
+    assert rec["dropped"] == 0 and rec["complete"]
+    loop = {t: n for t, n in rec["counts"].items() if t.startswith("/slow_disk/") or t == "/clock"}
+    assert len(loop) == 7 and set(loop.values()) == {1500}, loop
+    # and the pauses changed nothing: no lock-step timeout, the pure core's numbers
+    assert {k: v for k, v in result.metrics.items() if k != "recording"} == simulate(config).metrics
+
+
 def test_lockstep_with_other_groups():
     smc = SmcParameters()
     controllers = {**default_controller_parameters(), "smc": dataclasses.replace(smc, c2=0.8 * smc.c2)}
