@@ -8,8 +8,10 @@ runs; so everything here spins with finite timeouts: :func:`spin_for` (the loops
 """
 from __future__ import annotations
 
+import faulthandler
 import gc
 import os
+import sys
 import signal
 import threading
 import time
@@ -44,6 +46,10 @@ _STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
 #: Longest a single spin_once waits, so that shutdown and predicates are seen promptly.
 SPIN_SLICE = 0.1
+
+#: Seconds the middleware teardown of a node executable may take before the process gives up on
+#: it (see :func:`bounded_teardown`).
+TEARDOWN_TIMEOUT = 10.0
 
 
 def make_executor(kind: str = "events", context: Context | None = None) -> Executor:
@@ -246,9 +252,31 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
         finally:
             if node is not None and finish is not None:
                 status = finish(node) or status
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
+            with bounded_teardown():
+                if executor is not None:
+                    executor.shutdown(timeout_sec=1.0)
+                if node is not None:
+                    node.destroy_node()
+                rclpy.try_shutdown()
     return status
+
+
+class bounded_teardown:
+    """Ends the process (status 1, every thread's stack on stderr) if the block takes longer than
+    :data:`TEARDOWN_TIMEOUT`.
+
+    For the middleware teardown at exit, after the node's own work is done and its files are
+    closed. Fast DDS 2.14 can deadlock there: rmw's ``destroy_participant`` waits in
+    ``DomainParticipant::set_listener`` while a discovery thread, handling a peer's endpoint
+    that went away at the same moment (peers stopped together), waits for the listener's mutex.
+    The GIL is held throughout, so only faulthandler's C watchdog thread can end it."""
+
+    def __init__(self, timeout: float = TEARDOWN_TIMEOUT):
+        self.timeout = timeout
+
+    def __enter__(self) -> bounded_teardown:
+        faulthandler.dump_traceback_later(self.timeout, exit=True, file=sys.stderr)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        faulthandler.cancel_dump_traceback_later()

@@ -121,8 +121,16 @@ class Graph:
         return {role: proc.returncode for role, proc in procs.items()}
 
     def stop_all(self) -> dict[str, int]:
-        """Nodes first (SIGINT), then, with their last messages drained, the recorder."""
-        codes = self.stop("controller", "filter", "plant")
+        """Nodes first (SIGINT), then, with their last messages drained, the recorder.
+
+        One node after the other: stopped at the same instant, a node's participant teardown can
+        meet a peer's endpoints going away, and Fast DDS 2.14 can deadlock there (rmw's
+        destroy_participant in DomainParticipant::set_listener against a discovery thread in
+        onWriterDiscovery; seen about once in 50 runs of this file). The nodes bound that with
+        runtime.bounded_teardown (exit 1 and the stacks); what is tested here is the nodes."""
+        codes: dict[str, int] = {}
+        for role in ("controller", "filter", "plant"):
+            codes.update(self.stop(role))
         self.ros.spin_for(0.3)
         codes.update(self.stop("recorder"))
         return codes

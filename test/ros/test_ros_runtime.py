@@ -188,3 +188,25 @@ def test_realtime_priority_puts_every_thread_of_the_node_on_sched_fifo_or_says_w
         assert set(policies.values()) == {(os.SCHED_FIFO, priority)}, policies
     else:                                                  # refused: said so, and nothing changed
         assert "SCHED_FIFO refused" in text and set(policies.values()) == {(os.SCHED_OTHER, 0)}, text
+
+
+# -- bounded_teardown --------------------------------------------------------------------------
+@pytest.mark.parametrize("hangs", [True, False])
+def test_a_teardown_that_hangs_holding_the_gil_ends_the_process_with_its_stacks(hangs):
+    code = textwrap.dedent(f"""
+        import ctypes, time
+        from circhyd_ros.ros.runtime import bounded_teardown
+        with bounded_teardown(0.5):
+            # a C call that keeps the GIL, like the rcl_node_fini that Fast DDS deadlocks
+            ctypes.PyDLL(None).sleep({30 if hangs else 0})
+        time.sleep(1.0)             # after the block the watchdog is off
+        print("left the block")
+    """)
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=60)
+    took = time.monotonic() - start
+    if hangs:
+        assert proc.returncode == 1 and took < 20.0, (proc.returncode, took)
+        assert "Timeout (0:00:00.500000)!" in proc.stderr and "left the block" not in proc.stdout, proc.stderr
+    else:
+        assert proc.returncode == 0 and "left the block" in proc.stdout and proc.stderr == "", proc.stderr
