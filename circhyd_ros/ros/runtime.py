@@ -49,7 +49,7 @@ SPIN_SLICE = 0.1
 
 #: Seconds the middleware teardown of a node executable may take before the process gives up on
 #: it (see :func:`bounded_teardown`).
-TEARDOWN_TIMEOUT = 10.0
+TEARDOWN_TIMEOUT = 15.0
 
 
 def make_executor(kind: str = "events", context: Context | None = None) -> Executor:
