@@ -138,7 +138,7 @@ def _joint_state_struct(frame_id: bytes, names: Sequence[bytes], sizes: Sequence
 
     Its arguments, in order: the encapsulation header, sec, nanosec, the frame_id's length and
     bytes, the name count, each name's length and bytes, then per array its count and values
-    (see :func:`_joint_state_args`)."""
+    (see :func:`_string_args`)."""
     fmt = ["<4s"]
     pos = 0
 
@@ -211,6 +211,7 @@ class JointStateCodec:
         # The fast path of unpack: the empty-frame_id layout unpacks to (header, sec, nanosec,
         # the string fields as below, then per array its count and values).
         self._fast, strings = self._layout("")
+        # unpacked, the strings come back with their NUL (the lengths and counts as packed)
         self._strings = tuple(raw + b"\0" if isinstance(raw, bytes) else raw for raw in strings)
         self._arrays_at = 3 + len(self._strings)
 
@@ -259,7 +260,7 @@ class JointStateCodec:
 
 def encode_joint_state(sec: int, nanosec: int, frame_id: str, name: Sequence[str], position: Sequence[float] = (),
                        velocity: Sequence[float] = (), effort: Sequence[float] = ()) -> bytes:
-    """The CDR bytes of any JointState (arrays of any sizes; slower than a :class:`JointStateWriter`)."""
+    """The CDR bytes of any JointState (arrays of any sizes; slower than a :class:`JointStateCodec`)."""
     raw_names = [_encoded(n) for n in name]
     raw_frame = _encoded(frame_id)
     arrays = (list(position), list(velocity), list(effort))

@@ -10,10 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
+from builtin_interfaces.msg import Time
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 from circhyd_ros.ros import cdr
+from circhyd_ros.ros import interfaces as names
 
 JOINT = "hip_joint"
 floats = st.floats(allow_nan=False, allow_infinity=True, width=64)
@@ -144,3 +147,30 @@ def test_encoders_reject_values_they_cannot_encode_with_a_value_error():
         codec.pack(0, 0, "a\0b", [0.1])
     with pytest.raises(ValueError, match="unknown JointState arrays"):
         cdr.JointStateCodec([JOINT], ("torque",))
+
+
+@pytest.mark.parametrize("fields", [("a",), ("ab", "c"), ("abc", "de", "f"), names.GROUND_TRUTH_FIELDS,
+                                    names.DIAGNOSTIC_FIELDS])
+def test_labelled_arrays_both_ways_through_rclpy(fields):
+    codec = cdr.LabelledArrayCodec(fields)
+    values = [0.5 * i - 1.0 for i in range(len(fields))]
+    assert deserialize_message(codec.pack(values), Float64MultiArray) == names.fill(names.labelled_message(fields),
+                                                                                    values)
+    assert codec.unpack(serialize_message(names.fill(names.labelled_message(fields), values))) == tuple(values)
+
+
+def test_labelled_arrays_of_another_layout_or_cut_short_are_malformed():
+    codec = cdr.LabelledArrayCodec(names.GROUND_TRUTH_FIELDS)
+    other = names.fill(names.labelled_message(names.DIAGNOSTIC_FIELDS), [0.0] * len(names.DIAGNOSTIC_FIELDS))
+    relabelled = names.fill(names.labelled_message(["x"] * len(names.GROUND_TRUTH_FIELDS)),
+                            [0.0] * len(names.GROUND_TRUTH_FIELDS))
+    good = codec.pack([1.0] * len(names.GROUND_TRUTH_FIELDS))
+    for data in (serialize_message(other), serialize_message(relabelled), good[:-1], b"", b"\x00\x01\x00\x00"):
+        with pytest.raises(cdr.MalformedMessage):
+            codec.unpack(data)
+    with pytest.raises(ValueError, match="fields"):
+        codec.pack([1.0])
+
+
+def test_clock_is_what_rclpy_reads():
+    assert deserialize_message(cdr.encode_clock(12, 345), Clock) == Clock(clock=Time(sec=12, nanosec=345))
