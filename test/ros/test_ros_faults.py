@@ -343,10 +343,11 @@ def test_filter_killed_controller_nulls_within_its_watchdog_time_and_resumes_aft
     status, values = probe.latest("controller")
     assert status.level == DiagnosticStatus.ERROR and int(values["watchdog_trips"]) >= 1
     assert "watchdog tripped" in status.message
-    ros.spin_for(0.3)
+    # 0 V, repeated, while estimates are missing (at least 50 of them, however slowly this process reads)
+    assert spin_until(ros, lambda: len(probe.command_values(t_null)) >= 50, 10.0)
     t_restart = time.monotonic()
     held = probe.command_values(t_null, t_restart)
-    assert len(held) >= 50 and set(held) == {0.0}          # 0 V, repeated, while estimates are missing
+    assert len(held) >= 50 and set(held) == {0.0}
     graph.start("filter")
     assert spin_until(ros, lambda: probe.first_command(lambda u: u != 0.0, t_restart) is not None, 20.0)
     assert spin_until(ros, lambda: probe.value("controller", "watchdog") == "ok"
@@ -376,9 +377,9 @@ def test_controller_killed_plant_nulls_the_valve_and_the_joint_holds(ros, graph)
     assert spin_until(ros, lambda: probe.value("plant_sim", "watchdog") == "tripped", 5.0)
     status, values = probe.latest("plant_sim")
     assert status.level == DiagnosticStatus.ERROR and int(values["watchdog_trips"]) >= 1
-    ros.spin_for(0.5)
+    assert spin_until(ros, lambda: len(probe.truth_rows(t_null)) >= 300, 10.0)       # 0.3 s of samples
     held = probe.truth_rows(t_null)
-    assert len(held) >= 100 and all(row["applied_command"] == 0.0 for _, row in held)
+    assert all(row["applied_command"] == 0.0 for _, row in held)
     angles = [row["angle"] for _, row in held[20:]]
     assert max(angles) - min(angles) < math.radians(0.5), "the joint did not hold with the valve at null"
     t_restart = time.monotonic()
@@ -483,10 +484,10 @@ def test_dropped_and_delayed_measurements_are_bridged_counted_and_recorded(ros, 
         assert spin_until(ros, lambda: relay.pub.get_subscription_count() >= 2 or not graph.alive(), 30.0)
         relay.forwarding = True
         _wait_flowing(ros, graph, probe)
-        ros.spin_for(1.5)
+        # At least 100 of each fault (about 1 s of readings; longer when this process is starved).
+        assert spin_until(ros, lambda: relay.dropped >= 100 and relay.delayed >= 100, 30.0)
         relay.forwarding = False
         ros.spin_for(3 * DIAG_PERIOD + 0.3)          # a report after the last relayed reading
-        assert relay.dropped >= 100 and relay.delayed >= 100
         values = probe.latest("angle_filter")[1]
         expected = relay.expected_filter_counters(5)
         got = {k: int(values[k]) for k in expected}
