@@ -2,24 +2,21 @@
 
 ``run_experiment --engine core --output DIR`` and the comparison write ``DIR/run.mcap`` through
 :func:`write_series_recording`: the same topics, types, QoS, stamps (sample k at k * T, as in
-lock-step) and message layouts as the nodes publish (see :mod:`circhyd_ros.ros.interfaces`), so
-that ``report``, ``reevaluate``, ``replay``, Foxglove or PlotJuggler treat both engines alike.
+lock-step) and message layouts as the nodes publish (see :mod:`circhyd_ros.ros.interfaces`),
+encoded by the nodes' own :mod:`circhyd_ros.ros.cdr` codecs, so that ``report``, ``reevaluate``,
+``replay``, Foxglove or PlotJuggler treat both engines alike.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from rclpy.serialization import serialize_message
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
-
 from ..bag import qos as qos_yaml
 from ..bag.writer import McapBagWriter, RecordingSummary
 from ..core.closed_loop import ExperimentConfig, SimulationResult
 from ..core.params import DEFAULT_JOINT_NAME
+from . import cdr
 from . import interfaces as names
 from .recorder_node import RUN_FILE  # noqa: F401  (re-exported for run_experiment)
-
 
 
 def run_custom_data(config: ExperimentConfig, engine: str) -> dict[str, str]:
@@ -47,31 +44,24 @@ def write_series_recording(result: SimulationResult, path: str | Path, *, namesp
         reference_ch = topic(names.REFERENCE, "sensor_msgs/msg/JointState")
         diag_ch = topic(names.CONTROLLER_DIAGNOSTICS, "std_msgs/msg/Float64MultiArray")
         truth_ch = topic(names.GROUND_TRUTH, "std_msgs/msg/Float64MultiArray")
-        diag_msg = names.labelled_message(names.DIAGNOSTIC_FIELDS)
-        truth_msg = names.labelled_message(names.GROUND_TRUTH_FIELDS)
-        diag_columns = [series[f] for f in names.DIAGNOSTIC_FIELDS[2:]]
-        truth_columns = [series[f] for f in names.GROUND_TRUTH_FIELDS[2:]]
-        joint = JointState(name=[joint_name])
-        command = Float64()
+        measured = cdr.JointStateCodec([joint_name], ("position",))
+        joint = cdr.JointStateCodec([joint_name], cdr.ARRAYS)           # estimates and reference
+        diag = cdr.LabelledArrayCodec(names.DIAGNOSTIC_FIELDS)
+        truth = cdr.LabelledArrayCodec(names.GROUND_TRUTH_FIELDS)
+        columns = {"measured": ["measured_angle"], "estimate": ["x1", "x2", "x3"],
+                   "reference": ["reference", "reference_velocity", "reference_acceleration"],
+                   "command": ["command"], "diagnostics": names.DIAGNOSTIC_FIELDS[2:],
+                   "truth": names.GROUND_TRUTH_FIELDS[2:]}
+        arrays = {key: [series[name] for name in names_] for key, names_ in columns.items()}
         for k in range(len(series["time"])):
             t_ns = k * period_ns
-            stamp = names.ns_to_stamp(t_ns)
-            joint.header.stamp = stamp
-            joint.position, joint.velocity, joint.effort = [float(series["measured_angle"][k])], [], []
-            bag.write(measured_ch, serialize_message(joint), t_ns)
-            truth_values = [stamp.sec, stamp.nanosec] + [float(c[k]) for c in truth_columns]
-            bag.write(truth_ch, serialize_message(names.fill(truth_msg, truth_values)), t_ns)
-            joint.position = [float(series["x1"][k])]
-            joint.velocity = [float(series["x2"][k])]
-            joint.effort = [float(series["x3"][k])]
-            bag.write(estimate_ch, serialize_message(joint), t_ns)
-            command.data = float(series["command"][k])
-            bag.write(command_ch, serialize_message(command), t_ns)
-            joint.position = [float(series["reference"][k])]
-            joint.velocity = [float(series["reference_velocity"][k])]
-            joint.effort = [float(series["reference_acceleration"][k])]
-            bag.write(reference_ch, serialize_message(joint), t_ns)
-            diag_values = [stamp.sec, stamp.nanosec] + [float(c[k]) for c in diag_columns]
-            bag.write(diag_ch, serialize_message(names.fill(diag_msg, diag_values)), t_ns)
+            sec, nanosec = divmod(t_ns, 1_000_000_000)
+            row = {key: tuple(float(a[k]) for a in cols) for key, cols in arrays.items()}
+            bag.write(measured_ch, measured.pack(sec, nanosec, "", row["measured"]), t_ns)
+            bag.write(truth_ch, truth.pack((sec, nanosec, *row["truth"])), t_ns)
+            bag.write(estimate_ch, joint.pack(sec, nanosec, "", row["estimate"]), t_ns)
+            bag.write(command_ch, cdr.encode_float64(row["command"][0]), t_ns)
+            bag.write(reference_ch, joint.pack(sec, nanosec, "", row["reference"]), t_ns)
+            bag.write(diag_ch, diag.pack((sec, nanosec, *row["diagnostics"])), t_ns)
         summary = bag.close()
     return summary
