@@ -45,7 +45,8 @@ from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
 from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
 from circhyd_ros.ros.graph import run_graph  # noqa: E402
 from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
-from circhyd_ros.ros.runtime import make_executor, spin_for, spin_forever, spin_until  # noqa: E402
+from circhyd_ros.ros.runtime import (make_executor, normal_scheduling, spin_for, spin_forever,  # noqa: E402
+                                     spin_until)
 
 EXECUTOR_NAMES = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
 CHILDREN = {"filter": AngleFilter, "controller": ControllerNode}
@@ -98,15 +99,6 @@ def _priority(priority: int) -> list[Parameter]:
     return [Parameter("realtime_priority", value=priority)] if priority else []
 
 
-def _normal_scheduling() -> None:
-    """Every thread of this process back on the normal scheduler (after a realtime_priority run)."""
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
-        except OSError:
-            pass
-
-
 def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> None:
     ctx = Context()
     rclpy.init(context=ctx, args=[])
@@ -135,7 +127,7 @@ def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> None:
         for node in nodes:
             node.destroy_node()
         ctx.try_shutdown()
-        _normal_scheduling()
+        normal_scheduling()
 
 
 def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> None:
@@ -180,7 +172,7 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> No
         if plant is not None:
             plant.destroy_node()
         ctx.try_shutdown()
-        _normal_scheduling()
+        normal_scheduling()
         for child in children:
             if child.poll() is None:
                 child.kill()

@@ -114,7 +114,7 @@ def main() -> int:
         if not spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0):
             print("the subscriber did not match")
             return 1
-        msg = names.joint_state_message("hip_joint", "position")
+        msg = JointState(name=["hip_joint"], position=[0.0])      # a typed message, as rclpy users publish
 
         def publish() -> None:
             pub.publish(msg)

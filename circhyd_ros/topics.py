@@ -13,7 +13,6 @@ CONTROLLER_DIAGNOSTICS = "controller/diagnostics"
 GROUND_TRUTH = "plant/ground_truth"
 #: Absolute (the ROS convention): every node's DiagnosticArray, whatever its namespace.
 DIAGNOSTICS = "/diagnostics"
-PLANT_DIAGNOSTICS = DIAGNOSTICS      # the former name; all three nodes report there now
 CLOCK = "/clock"
 RESET_SERVICE = "controller/reset"
 

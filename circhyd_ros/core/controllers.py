@@ -216,10 +216,6 @@ class Pid(Controller):
         self._derivative = 0.0
         self._e_prev: float | None = None
 
-    def reset_memory(self) -> None:
-        """Clear the integrator and the filtered derivative with its previous error (all of the state)."""
-        self.reset()
-
     def update(self, estimate: StateEstimate, reference: ReferenceSample) -> ControlOutput:
         p = self._params
         T = self.sample_period

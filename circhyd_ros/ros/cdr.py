@@ -297,8 +297,10 @@ class LabelledArrayCodec:
         pos = 8 + len(label) + 1 + pad + 16                  # payload bytes so far
         pad8 = -pos % 8
         self._struct = struct.Struct(fmt + (f"{pad8}x" if pad8 else "") + f"{n}d")
+        # (header, one dim, label length, label, size, stride, data_offset, data count); unpacked,
+        # the label comes back with its NUL
         self._prefix = (ENCAPSULATION_LE, 1, len(label) + 1, label, n, n, 0, n)
-        self._expected = (ENCAPSULATION_LE, 1, len(label) + 1, label + b"\0", n, n, 0, n)
+        self._expected = self._prefix[:3] + (label + b"\0",) + self._prefix[4:]
 
     def pack(self, values: Sequence[float]) -> bytes:
         """The CDR bytes of the message holding ``values`` (one per field, in order)."""

@@ -392,11 +392,13 @@ def accept_joint_state(msg: JointStateView, joint: str, fields: Sequence[str], l
         shown = repr(values[0]) if len(values) == 1 else f"({', '.join(map(repr, values))})"
         health.reject("non_finite", f"non-finite {label} {shown}: dropped")
         return None
-    if position_limits is not None and not position_limits[0] <= float(msg.position[i]) <= position_limits[1]:
+    if position_limits is not None:
         low, high = position_limits
-        health.reject("out_of_range", f"position {float(msg.position[i])!r} rad outside [position_min, position_max]"
-                                      f" = [{low:g}, {high:g}]: dropped")
-        return None
+        position = float(msg.position[i])
+        if not low <= position <= high:
+            health.reject("out_of_range", f"position {position!r} rad outside [position_min, position_max] = "
+                                          f"[{low:g}, {high:g}]: dropped")
+            return None
     stamp_ns = msg.stamp_ns
     last_ns = stamps.last_ns
     verdict, missed = stamps.classify(stamp_ns)

@@ -46,12 +46,11 @@ from typing import Iterable, Sequence
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from ..topics import (CLOCK, CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, DIAGNOSTICS, GROUND_TRUTH,  # noqa: F401
                       GROUND_TRUTH_FIELDS, JOINT_STATES, LOOP_TOPICS, MEASURED_JOINT_STATES,
-                      PLANT_DIAGNOSTICS, REFERENCE, RESET_SERVICE, VALVE_COMMAND)
+                      REFERENCE, RESET_SERVICE, VALVE_COMMAND)
 
 #: Reliable keep-last 10, volatile: the profile of every 1 kHz topic.
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -90,12 +89,6 @@ class MatchedReaders:
 
     def __bool__(self) -> bool:
         return self.count > 0
-
-
-def joint_state_message(joint: str, *fields: str) -> JointState:
-    """A one-joint JointState with one value in each of ``fields``, to fill in place and reuse
-    (an item assignment costs less than a field assignment, which converts and checks a list)."""
-    return JointState(name=[joint], **{field: [0.0] for field in fields})
 
 
 def labelled_layout(fields: Sequence[str]) -> MultiArrayLayout:

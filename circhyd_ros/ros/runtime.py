@@ -11,8 +11,8 @@ from __future__ import annotations
 import faulthandler
 import gc
 import os
-import sys
 import signal
+import sys
 import threading
 import time
 from types import MappingProxyType
@@ -151,21 +151,30 @@ def use_realtime_priority(node: Node, priority: int) -> bool:
     if priority <= 0:
         return False
     logger = node.get_logger()
-    threads = sorted(int(t) for t in os.listdir("/proc/self/task"))
+    threads = _threads()
     try:
         for tid in threads:
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
     except OSError as exc:
-        for tid in threads:                  # all or nothing
-            try:
-                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-            except OSError:
-                pass
+        normal_scheduling()                  # all or nothing
         logger.warning(f"realtime_priority {priority}: SCHED_FIFO refused ({exc.strerror}); running with the "
                        "normal scheduler (grant CAP_SYS_NICE or an rtprio limit in limits.conf)")
         return False
     logger.info(f"realtime_priority {priority}: SCHED_FIFO for the {len(threads)} threads of this process")
     return True
+
+
+def _threads() -> list[int]:
+    return sorted(int(t) for t in os.listdir("/proc/self/task"))
+
+
+def normal_scheduling() -> None:
+    """Every thread of this process back on the normal scheduler (undoes :func:`use_realtime_priority`)."""
+    for tid in _threads():
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:                      # a thread that just ended
+            pass
 
 
 def parameter_value(node: Node, name: str):
