@@ -15,15 +15,21 @@ For each executor (EventsExecutor, SingleThreadedExecutor):
 (SCHED_FIFO; needs the privilege, else each node warns and runs normally); ``--hogs N`` keeps N
 busy processes running during the real-time sections (a loaded machine; their CPU is not counted).
 
+``--repeat N`` runs each real-time section N times, alternating, and prints the median and range
+of every figure (this VM's timing drifts by tens of percent within minutes, so one run proves
+little).
+
 Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_graph.py --seconds 60``.  Set
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (done here if unset) and a ROS_DOMAIN_ID of your own.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import resource
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -77,8 +83,18 @@ def _commands_sent(controller: ControllerNode) -> int:
     return controller.updates + controller.health.events["null_commands"]
 
 
-def _report(title: str, plant: PlantSimulator, wall: float, cpu: float, sent: int | None) -> None:
-    """``sent``: valve commands the controller published (None: unknown)."""
+#: The figures of a real-time run, as (key, label, unit, format) in the order printed.
+FIGURES = (("in_time", "commands before the next tick", "%", "{:.3f}"),
+           ("jitter_p50", "period jitter p50", "us", "{:.1f}"), ("jitter_p99", "period jitter p99", "us", "{:.1f}"),
+           ("latency_p50", "sensor->command latency p50", "us", "{:.1f}"),
+           ("latency_p99", "sensor->command latency p99", "us", "{:.1f}"),
+           ("lost", "lost valve commands", "", "{:.0f}"), ("cpu", "CPU of one core", "%", "{:.1f}"))
+
+
+def _report(title: str, plant: PlantSimulator, wall: float, cpu: float, sent: int | None,
+            watchdog_checks: int | None = None) -> dict[str, float]:
+    """Print one run; its figures (:data:`FIGURES`). ``sent``: valve commands the controller
+    published (None: unknown); ``watchdog_checks``: the controller's estimate-watchdog checks."""
     s = plant.stats.summary(plant.sample_period)
     received = int(s["answers"] + s["extra"])      # a late answer counts as extra: not lost
     lost = "unknown" if sent is None else f"{sent - received:d}"
@@ -88,6 +104,21 @@ def _report(title: str, plant: PlantSimulator, wall: float, cpu: float, sent: in
     print(f"    sensor->command latency p50/p99 {s['latency_p50_us']:8.1f} / {s['latency_p99_us']:.1f} us")
     print(f"    lost valve commands             {lost:>8s}   (sent {sent}, received {received})")
     print(f"    CPU                             {100.0 * cpu / wall:8.1f} % of one core")
+    if watchdog_checks is not None:
+        print(f"    controller watchdog checks      {watchdog_checks:8d}   (the timer sleeps while estimates flow)")
+    return {"in_time": 100.0 * s["in_time_fraction"], "jitter_p50": s["jitter_p50_us"],
+            "jitter_p99": s["jitter_p99_us"], "latency_p50": s["latency_p50_us"], "latency_p99": s["latency_p99_us"],
+            "lost": math.nan if sent is None else float(sent - received), "cpu": 100.0 * cpu / wall}
+
+
+def _print_spread(title: str, runs: list[dict[str, float]]) -> None:
+    """Median and range of each figure over repeated runs."""
+    print(f"  {title}, {len(runs)} runs: median (min - max)")
+    for key, label, unit, fmt in FIGURES:
+        values = sorted(r[key] for r in runs if r and not math.isnan(r[key]))
+        if values:
+            spread = f"{fmt.format(statistics.median(values))} ({fmt.format(values[0])} - {fmt.format(values[-1])})"
+            print(f"    {label:32s} {spread} {unit}")
 
 
 def _drain_and_stop(ex, plant: PlantSimulator) -> None:
@@ -99,7 +130,7 @@ def _priority(priority: int) -> list[Parameter]:
     return [Parameter("realtime_priority", value=priority)] if priority else []
 
 
-def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> None:
+def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
     ctx = Context()
     rclpy.init(context=ctx, args=[])
     ns = _namespace()
@@ -115,13 +146,15 @@ def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> None:
             ex.add_node(node)
         if not spin_until(ex, plant.connected, 10.0):
             print("  real time, one process: graph did not connect")
-            return
+            return {}
+        controller = nodes[2]
         cpu0, t0 = _cpu_self(), time.monotonic()
         plant.start()
         spin_for(ex, seconds)
         wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
+        checks = controller.watchdog.checks
         _drain_and_stop(ex, plant)
-        _report("real time, one process", plant, wall, cpu, _commands_sent(nodes[2]))
+        return _report("real time, one process", plant, wall, cpu, _commands_sent(controller), checks)
     finally:
         ex.shutdown(timeout_sec=1.0)
         for node in nodes:
@@ -130,7 +163,7 @@ def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> None:
         normal_scheduling()
 
 
-def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> None:
+def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
     ns = _namespace()
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")])))
     children = [subprocess.Popen([sys.executable, __file__, "--child", name, "--executor", kind, "--namespace", ns,
@@ -148,7 +181,7 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> No
         # Connected, and the controller answers: wait for the children to be up.
         if not spin_until(ex, plant.connected, 30.0):
             print("  real time, three processes: graph did not connect")
-            return
+            return {}
         spin_for(ex, 1.0)
         cpu0 = _cpu_self() + sum(_cpu_pid(c.pid) for c in children)
         t0 = time.monotonic()
@@ -166,7 +199,7 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> No
         for line in children[list(CHILDREN).index("controller")].communicate(timeout=10)[0].splitlines():
             if line.startswith("commands sent "):
                 sent = int(line.split()[-1])
-        _report("real time, three processes", plant, wall, cpu, sent)
+        return _report("real time, three processes", plant, wall, cpu, sent)
     finally:
         ex.shutdown(timeout_sec=1.0)
         if plant is not None:
@@ -240,6 +273,9 @@ def main() -> int:
     parser.add_argument("--realtime-priority", type=int, default=0,
                         help="SCHED_FIFO priority of the real-time nodes (their realtime_priority; default 0: off)")
     parser.add_argument("--hogs", type=int, default=0, help="busy processes running during the real-time sections")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="run each real-time section this many times (alternating) and print the median and "
+                             "range of each figure: this VM's timing drifts by tens of percent within minutes")
     parser.add_argument("--child", choices=sorted(CHILDREN), help=argparse.SUPPRESS)
     parser.add_argument("--executor", default="events", help=argparse.SUPPRESS)
     parser.add_argument("--namespace", default="/", help=argparse.SUPPRESS)
@@ -255,11 +291,17 @@ def main() -> int:
     for kind in filter(None, args.executors.split(",")):
         print(f"{EXECUTOR_NAMES.get(kind, kind)}:")
         hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
+        runs: dict[str, list[dict[str, float]]] = {"one": [], "three": []}
         try:
-            if "one" not in skip:
-                realtime_one_process(kind, args.seconds, args.realtime_priority)
-            if "three" not in skip:
-                realtime_three_processes(kind, args.seconds, args.realtime_priority)
+            for _ in range(max(args.repeat, 1)):
+                if "one" not in skip:
+                    runs["one"].append(realtime_one_process(kind, args.seconds, args.realtime_priority))
+                if "three" not in skip:
+                    runs["three"].append(realtime_three_processes(kind, args.seconds, args.realtime_priority))
+            if args.repeat > 1:
+                for section, title in (("one", "real time, one process"), ("three", "real time, three processes")):
+                    if runs[section]:
+                        _print_spread(title, runs[section])
         finally:
             for hog in hogs:
                 hog.kill()

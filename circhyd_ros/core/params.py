@@ -557,7 +557,8 @@ class ControllerNodeParameters(ParameterGroup):
         "plant's plant.valve_limit", _VALVE_LIMIT.unit, _VALVE_LIMIT.low, _VALVE_LIMIT.high)
     estimate_timeout: float = quantity(
         0.005, "Watchdog: with no valid joint_states for this long the controller publishes 0 V on "
-        "valve_command (again every half timeout) until estimates return, then resumes with the law's "
+        "valve_command (again every half timeout; the check timer restarts at every estimate, so it only runs "
+        "once they stop) until estimates return, then resumes with the law's "
         "sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when "
         "use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands)", "s",
         1.0e-3, 60.0, read_only=True)

@@ -36,8 +36,9 @@ published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
   published, the law is reset completely (``law_non_finite``); any exception likewise
   (``rejected.internal_error``).  Every published command is finite and within ``valve_limit``.
 
-Watchdog: a steady-clock timer (every ``estimate_timeout`` / 2, independent of the data) checks the
-age of the last accepted estimate; beyond ``estimate_timeout`` (default 5 ms) the controller
+Watchdog: a steady-clock timer (period ``estimate_timeout`` / 2, restarted by every accepted estimate,
+so that it only fires when estimates stop, never on a stream of them) checks the age of the last
+accepted estimate; beyond ``estimate_timeout`` (default 5 ms) the controller
 publishes 0 V at once and at every further check (``watchdog: tripped``, level ERROR,
 ``watchdog_trips``, ``null_commands``).  The first accepted estimate afterwards resumes control
 with :meth:`~circhyd_ros.core.controllers.Controller.reset_memory`: the ds/dt backward difference
@@ -227,6 +228,7 @@ class ControllerNode(LogsFinalCounters, Node):
             return
         (x1, x2, x3), stamp_ns, verdict, missed = accepted
         resumed = self.watchdog.feed()
+        self._watchdog_timer.reset()          # fires only when estimates stop (no wake-up per check)
         if verdict == "first":
             self._origin_ns = stamp_ns
         elif verdict == "restart":

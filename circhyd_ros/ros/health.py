@@ -5,9 +5,9 @@
 * :class:`Watchdog`: trips when no valid input was seen for ``timeout`` of its time base (the
   steady clock in real time, the node's sim time under ``use_sim_time``), counts trips and
   resumes.  It arms on the first valid input: before that the node is ``waiting`` (its output is
-  null anyway).  A check that comes more than ``timeout`` after the previous check means the
-  checking node itself stalled (its queue may hold the input): the input gets one more check
-  before the watchdog trips.
+  null anyway).  A check that comes more than ``timeout`` after the node last ran (its previous
+  check or its last input) means the checking node itself stalled (its queue may hold the
+  input): the input gets one more check before the watchdog trips.
 * :class:`StampSequence`: classifies each stamp against the last accepted one, in sample periods
   (``next``, ``gap`` of up to ``max_missed`` missed samples, ``jump`` beyond, ``repeat``,
   ``backwards``, ``restart`` after more than ``max_missed`` consecutive backwards stamps).
@@ -111,6 +111,7 @@ class Watchdog:
         self.state = self.WAITING
         self.trips = 0
         self.resumes = 0
+        self.checks = 0
         self.last_input_ns: int | None = None
         self._last_check_ns: int | None = None
         self._stalled = False
@@ -141,9 +142,12 @@ class Watchdog:
         """Evaluate the timeout; True if the watchdog trips at this check."""
         now = self.now_ns() if now is None else now
         previous, self._last_check_ns = self._last_check_ns, now
+        self.checks += 1
         if self.state != self.OK:
             return False
-        if previous is not None and now - previous > self.timeout_ns and not self._stalled:
+        if previous is None or previous < self.last_input_ns:
+            previous = self.last_input_ns                # an input proves the node ran then
+        if now - previous > self.timeout_ns and not self._stalled:
             self._stalled = True           # this node stalled itself: one more check for the input
             return False
         self._stalled = False

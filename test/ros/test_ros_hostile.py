@@ -301,6 +301,51 @@ def test_watchdog_unit_rules():
     assert wd.feed() and wd.resumes == 1 and wd.state == "ok"
 
 
+def test_watchdog_after_a_stream_of_inputs_with_no_checks():
+    # The controller's timer is restarted by every input, so the first check comes half a timeout
+    # after the last one: an input counts as the node running, that check is no stall, and the
+    # next one trips.
+    clock = FakeClock(0)
+    wd = Watchdog(0.005, clock)
+    wd.feed()
+    clock.ns = 2 * MS
+    assert not wd.check()
+    for k in range(3, 51):
+        clock.ns = k * MS
+        wd.feed()
+    clock.ns = 53 * MS
+    assert not wd.check()                           # 3 ms after the last input: neither stall nor trip
+    clock.ns = 55 * MS + 1
+    assert wd.check() and wd.trips == 1             # 5 ms + 1 ns: trips at the second check
+    stalled = Watchdog(0.005, clock)
+    stalled.feed()
+    clock.ns += 6 * MS                              # the node ran neither check nor input for 6 ms
+    assert not stalled.check() and stalled.state == "ok"
+
+
+def test_controller_watchdog_timer_sleeps_while_estimates_flow_and_trips_when_they_stop(ros):
+    ctrl = ros.add(ControllerNode, parameter_overrides=[Parameter("diagnostics_period", value=0.0)])
+    ctrl._command_pub = Capture(Float64)
+    sent = []
+
+    def publish_estimate() -> None:
+        if len(sent) < 500:
+            ctrl._on_state(wire(estimate(len(sent), 0.01, 0.0, 0.0)))
+            sent.append(time.monotonic_ns())
+
+    timer = ros.probe.create_timer(1.0e-3, publish_estimate)
+    assert ros.spin_until(lambda: len(sent) >= 500, 20.0)
+    ros.probe.destroy_timer(timer)
+    # 0.5 s of estimates: a free-running check every 2.5 ms would have run about 200 times; the
+    # restarted timer fires only where the stream paused for half a timeout.
+    allowed = sum((b - a) // (TIMEOUT_NS // 2) for a, b in zip(sent, sent[1:]))   # 0 on an idle machine
+    assert ctrl.watchdog.checks <= allowed + 5 < 100, (ctrl.watchdog.checks, allowed)
+    checks, trips = ctrl.watchdog.checks, ctrl.watchdog.trips
+    assert ros.spin_until(lambda: ctrl.watchdog.tripped and ctrl.health.events["null_commands"] >= 3, 5.0)
+    assert ctrl.watchdog.trips == trips + 1 and ctrl.watchdog.checks > checks
+    assert ctrl._command_pub.got[-1] == 0.0
+
+
 def test_stamp_sequence_rules():
     seq = StampSequence(MS, max_missed=2)
     assert [seq.classify(k * MS)[0] for k in (5, 6, 6, 4, 9, 12, 16)] == [
