@@ -3,6 +3,9 @@
 
 For each executor (EventsExecutor, SingleThreadedExecutor):
 
+* idle, one process: CPU of the three nodes connected with no sample flowing (their timers and
+  the middleware);
+
 * real time, one process, ``--seconds`` s: commands answered before the next tick, tick period
   jitter p50/p99, measurement->command latency p50/p99 (measured by the plant), lost messages,
   CPU of one core;
@@ -128,6 +131,33 @@ def _drain_and_stop(ex, plant: PlantSimulator) -> None:
 
 def _priority(priority: int) -> list[Parameter]:
     return [Parameter("realtime_priority", value=priority)] if priority else []
+
+
+def idle_graph(kind: str, seconds: float) -> None:
+    """CPU of the three nodes in one process, connected, with the plant not started: the cost of
+    the graph's own timers and of the middleware when no sample flows."""
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    ns = _namespace()
+    ex = make_executor(kind, ctx)
+    nodes = []
+    try:
+        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False)
+        nodes = [plant, AngleFilter(context=ctx, namespace=ns), ControllerNode(context=ctx, namespace=ns)]
+        for node in nodes:
+            ex.add_node(node)
+        spin_until(ex, plant.connected, 10.0)
+        spin_for(ex, 1.0)
+        cpu0, t0 = _cpu_self(), time.monotonic()
+        spin_for(ex, seconds)
+        wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
+        print(f"  idle graph, one process (connected, plant not started): CPU {100.0 * cpu / wall:.1f} % of one core "
+              f"over {wall:.1f} s")
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        ctx.try_shutdown()
 
 
 def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
@@ -269,7 +299,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="real-time run length (default 60)")
     parser.add_argument("--lockstep-seconds", type=float, default=5.0, help="simulated lock-step seconds")
     parser.add_argument("--executors", default="events,single", help="comma-separated: events, single")
-    parser.add_argument("--skip", default="", help="comma-separated sections to skip: one,three,lockstep")
+    parser.add_argument("--skip", default="", help="comma-separated sections to skip: idle,one,three,lockstep")
     parser.add_argument("--realtime-priority", type=int, default=0,
                         help="SCHED_FIFO priority of the real-time nodes (their realtime_priority; default 0: off)")
     parser.add_argument("--hogs", type=int, default=0, help="busy processes running during the real-time sections")
@@ -290,6 +320,8 @@ def main() -> int:
           + (f", {args.hogs} busy processes" if args.hogs else ""))
     for kind in filter(None, args.executors.split(",")):
         print(f"{EXECUTOR_NAMES.get(kind, kind)}:")
+        if "idle" not in skip:
+            idle_graph(kind, 5.0)
         hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
         runs: dict[str, list[dict[str, float]]] = {"one": [], "three": []}
         try:

@@ -36,9 +36,9 @@ published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
   published, the law is reset completely (``law_non_finite``); any exception likewise
   (``rejected.internal_error``).  Every published command is finite and within ``valve_limit``.
 
-Watchdog: a steady-clock timer (period ``estimate_timeout`` / 2, restarted by every accepted estimate,
-so that it only fires when estimates stop, never on a stream of them) checks the age of the last
-accepted estimate; beyond ``estimate_timeout`` (default 5 ms) the controller
+Watchdog: a steady-clock timer (period ``estimate_timeout`` / 2, started by the first accepted estimate
+and restarted by every one after it, so that it only fires when estimates stop, never on a stream of
+them nor before the first) checks the age of the last accepted estimate; beyond ``estimate_timeout`` (default 5 ms) the controller
 publishes 0 V at once and at every further check (``watchdog: tripped``, level ERROR,
 ``watchdog_trips``, ``null_commands``).  The first accepted estimate afterwards resumes control
 with :meth:`~circhyd_ros.core.controllers.Controller.reset_memory`: the ds/dt backward difference
@@ -130,6 +130,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self._diag_codec = cdr.LabelledArrayCodec(names.DIAGNOSTIC_FIELDS)
         check = max(self._local.estimate_timeout / 2.0, 5.0e-4)
         self._watchdog_timer = self.create_timer(check, self._on_watchdog, clock=steady_clock())
+        self._watchdog_timer.cancel()         # nothing to watch before the first estimate (waiting)
         use_realtime_priority(self, self._local.realtime_priority)
         self.get_logger().info(f"controller ready: law {self.law}, reference {value(ReferenceParameters).kind}, "
                                f"joint {self._local.joint_name!r}, valve limit {self._local.valve_limit:g} V")
@@ -228,7 +229,7 @@ class ControllerNode(LogsFinalCounters, Node):
             return
         (x1, x2, x3), stamp_ns, verdict, missed = accepted
         resumed = self.watchdog.feed()
-        self._watchdog_timer.reset()          # fires only when estimates stop (no wake-up per check)
+        self._watchdog_timer.reset()          # (re)starts it: it fires only once estimates stop
         if verdict == "first":
             self._origin_ns = stamp_ns
         elif verdict == "restart":

@@ -323,9 +323,11 @@ def test_watchdog_after_a_stream_of_inputs_with_no_checks():
     assert not stalled.check() and stalled.state == "ok"
 
 
-def test_controller_watchdog_timer_sleeps_while_estimates_flow_and_trips_when_they_stop(ros):
+def test_controller_watchdog_timer_sleeps_until_the_first_estimate_and_while_they_flow(ros):
     ctrl = ros.add(ControllerNode, parameter_overrides=[Parameter("diagnostics_period", value=0.0)])
     ctrl._command_pub = Capture(Float64)
+    ros.spin_for(0.05)
+    assert ctrl.watchdog.checks == 0 and ctrl.watchdog.state == Watchdog.WAITING     # not started yet
     sent = []
 
     def publish_estimate() -> None:
