@@ -517,6 +517,11 @@ class PlantNodeParameters(ParameterGroup):
     command_timeout: float = quantity(
         0.01, "Real time: with no valid valve command for this long the valve goes to null (0 V) until "
         "commands return (counted, reported on /diagnostics); checked at every tick", "s", 1.0e-3, 60.0)
+    command_resume_samples: int = quantity(
+        3, "Real time: after the command watchdog tripped, the valve stays at null until valid commands have "
+        "answered this many consecutive samples, so that a straggler of a dead controller (a command "
+        "delivered late, or a burst of queued ones within one sample) does not move it; 1 = the first valid "
+        "command resumes", "", 1, 1000)
     realtime_priority: int = _realtime_priority()
 
 

@@ -33,8 +33,10 @@ Bad commands and faults (throttled warnings, at most one line per kind and secon
 * a command beyond ``plant.valve_limit`` is clamped to it and counted (``clamped``);
 * command watchdog (real time): with no valid command for ``command_timeout`` s (steady clock,
   checked at every tick, a timer independent of the commands) the valve goes to null and stays
-  there (``watchdog: tripped``, level ERROR, ``watchdog_trips``) until a valid command arrives
-  (``watchdog_resumes``).  Before the first command the valve is at null (``waiting``).  In
+  there (``watchdog: tripped``, level ERROR, ``watchdog_trips``) until valid commands have
+  answered ``command_resume_samples`` consecutive samples (``watchdog_resumes``); the commands
+  before that are counted (``resume_pending``) and the valve stays at null meanwhile, so that a
+  late command of a dead controller cannot move it.  Before the first command the valve is at null (``waiting``).  In
   lock-step the plant waits for each command instead (``lockstep_timeout``, then null).
 
 Loop timing (answers in time, latency, period jitter, tick overruns) and these counters are
@@ -171,8 +173,9 @@ class PlantSimulator(LogsFinalCounters, Node):
         # The plant is the hardware: its timers run on the steady clock, whatever use_sim_time says.
         self._wall = WallClock(clock_type=ClockType.STEADY_TIME)
         self.command_watchdog = Watchdog(self._local.command_timeout)
+        self._resume_streak = 0        # consecutive samples answered by a valid command while tripped
         self.health = NodeHealth(self, input_name=names.VALVE_COMMAND, reasons=("non_finite", "malformed"),
-                                 events=("clamped", "tick_overruns", "lockstep_timeouts"),
+                                 events=("clamped", "tick_overruns", "lockstep_timeouts", "resume_pending"),
                                  warn_events=("clamped", "lockstep_timeouts"),
                                  period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
                                  watchdog=None if self.lockstep else self.command_watchdog,
@@ -304,9 +307,10 @@ class PlantSimulator(LogsFinalCounters, Node):
             u, why = None, str(exc)
         valid = u is not None and math.isfinite(u)
         u = self._valid_command(u, why)
-        if valid and self.command_watchdog.feed(now):
-            self.health.log.info("watchdog_resume", f"valve commands are back: watchdog cleared "
-                                                    f"({self.command_watchdog.trips} trip(s) so far)")
+        if valid and self.command_watchdog.tripped:
+            u = self._resuming(u, now)
+        elif valid:
+            self.command_watchdog.feed(now)
         if not self._awaiting:
             # A second command within one sample: it acts from the start of the next sample.
             self.stats.extra += 1
@@ -327,6 +331,23 @@ class PlantSimulator(LogsFinalCounters, Node):
             self._advance(u, delay)
         self.health.end(started)
 
+    def _resuming(self, u: float, now: int) -> float:
+        """A valid command while the command watchdog is tripped: what the valve gets (see the
+        module docstring).  Only a command answering the current sample extends the streak."""
+        if self._awaiting:
+            self._resume_streak += 1
+        needed = self._local.command_resume_samples
+        if self._resume_streak < needed:
+            self.health.event("resume_pending", detail=(
+                f"valid valve command while the watchdog is tripped: valve kept at null until commands answer "
+                f"{needed} consecutive samples ({self._resume_streak} so far)"), level="info")
+            return 0.0
+        self._resume_streak = 0
+        self.command_watchdog.feed(now)
+        self.health.log.info("watchdog_resume", f"valve commands are back for {needed} consecutive samples: "
+                                                f"watchdog cleared ({self.command_watchdog.trips} trip(s) so far)")
+        return u
+
     def _on_tick(self) -> None:
         now = time.monotonic_ns()
         period = now - self._tick_ns
@@ -341,6 +362,7 @@ class PlantSimulator(LogsFinalCounters, Node):
                                               "valve at null until commands return "
                                               f"({self.command_watchdog.trips} trip(s) so far)")
         if self._awaiting:            # no answer: the sample runs with the last command
+            self._resume_streak = 0
             self.stats.late += 1
             self.health.missed_deadlines += 1
             self._advance(self._command, 0.0)

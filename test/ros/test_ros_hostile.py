@@ -434,9 +434,39 @@ def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
     plant._on_tick()
     assert plant._state.applied_command == 0.0      # the joint holds
     assert plant.health.status().level == DiagnosticStatus.ERROR
+    # A straggler answering the current sample, then a queued burst within the same sample: the
+    # valve stays at null (command_resume_samples = 3 consecutive answered samples are needed).
     plant._on_command(wire(Float64(data=0.2)))
+    for _ in range(5):
+        plant._on_command(wire(Float64(data=0.2)))
+    assert plant.command_watchdog.tripped and plant._state.applied_command == 0.0
+    assert plant.health.events["resume_pending"] == 6
+    plant._on_tick()
+    plant._on_tick()                                # this sample gets no answer: the streak restarts
+    for j in range(3):
+        assert plant.command_watchdog.tripped and plant._state.applied_command == 0.0, j
+        plant._on_command(wire(Float64(data=0.2)))
+        if j < 2:
+            plant._on_tick()
     assert plant.command_watchdog.state == "ok" and plant.command_watchdog.resumes == 1
     assert plant._state.applied_command == 0.2
+    assert plant.health.events["resume_pending"] == 8
+
+
+def test_plant_first_valid_command_resumes_with_command_resume_samples_1(ros):
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
+        Parameter("command_timeout", value=0.005), Parameter("command_resume_samples", value=1),
+        Parameter("diagnostics_period", value=0.0)])
+    plant.start()
+    plant._on_command(wire(Float64(data=0.5)))
+    plant._on_tick()
+    time.sleep(0.008)
+    plant._on_tick()                                # late itself: one more chance for the commands
+    plant._on_tick()
+    assert plant.command_watchdog.tripped
+    plant._on_command(wire(Float64(data=0.2)))
+    assert plant.command_watchdog.state == "ok" and plant._state.applied_command == 0.2
+    assert plant.health.events["resume_pending"] == 0
 
 
 # -- /diagnostics ------------------------------------------------------------------------------
