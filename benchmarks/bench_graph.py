@@ -28,6 +28,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (done here if unset) and a ROS_DOMAIN_ID
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import resource
@@ -133,63 +134,62 @@ def _priority(priority: int) -> list[Parameter]:
     return [Parameter("realtime_priority", value=priority)] if priority else []
 
 
-def idle_graph(kind: str, seconds: float) -> None:
-    """CPU of the three nodes in one process, connected, with the plant not started: the cost of
-    the graph's own timers and of the middleware when no sample flows."""
+@contextlib.contextmanager
+def _one_process_graph(kind: str, plant_params: list[Parameter], node_params: list[Parameter], **plant_kwargs):
+    """plant_sim, angle_filter and controller on one executor of a private context, connected
+    (None instead if they do not connect within 10 s); torn down on exit."""
     ctx = Context()
     rclpy.init(context=ctx, args=[])
     ns = _namespace()
     ex = make_executor(kind, ctx)
     nodes = []
     try:
-        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False)
-        nodes = [plant, AngleFilter(context=ctx, namespace=ns), ControllerNode(context=ctx, namespace=ns)]
+        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, parameter_overrides=plant_params,
+                               **plant_kwargs)
+        nodes = [plant, AngleFilter(context=ctx, namespace=ns, parameter_overrides=node_params),
+                 ControllerNode(context=ctx, namespace=ns, parameter_overrides=node_params)]
         for node in nodes:
             ex.add_node(node)
-        spin_until(ex, plant.connected, 10.0)
+        yield (ex, *nodes) if spin_until(ex, plant.connected, 10.0) else None
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        ctx.try_shutdown()
+
+
+def idle_graph(kind: str, seconds: float) -> None:
+    """CPU of the three nodes in one process, connected, with the plant not started: the cost of
+    the graph's own timers and of the middleware when no sample flows."""
+    with _one_process_graph(kind, [], []) as graph:
+        if graph is None:
+            print("  idle graph: did not connect")
+            return
+        ex = graph[0]
         spin_for(ex, 1.0)
         cpu0, t0 = _cpu_self(), time.monotonic()
         spin_for(ex, seconds)
         wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
         print(f"  idle graph, one process (connected, plant not started): CPU {100.0 * cpu / wall:.1f} % of one core "
               f"over {wall:.1f} s")
-    finally:
-        ex.shutdown(timeout_sec=1.0)
-        for node in nodes:
-            node.destroy_node()
-        ctx.try_shutdown()
 
 
 def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
-    ctx = Context()
-    rclpy.init(context=ctx, args=[])
-    ns = _namespace()
-    nodes = []
-    ex = make_executor(kind, ctx)
+    rt = _priority(priority)
     try:
-        rt = _priority(priority)
-        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds),
-                               parameter_overrides=rt)
-        nodes = [plant, AngleFilter(context=ctx, namespace=ns, parameter_overrides=rt),
-                 ControllerNode(context=ctx, namespace=ns, parameter_overrides=rt)]
-        for node in nodes:
-            ex.add_node(node)
-        if not spin_until(ex, plant.connected, 10.0):
-            print("  real time, one process: graph did not connect")
-            return {}
-        controller = nodes[2]
-        cpu0, t0 = _cpu_self(), time.monotonic()
-        plant.start()
-        spin_for(ex, seconds)
-        wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
-        checks = controller.watchdog.checks
-        _drain_and_stop(ex, plant)
-        return _report("real time, one process", plant, wall, cpu, _commands_sent(controller), checks)
+        with _one_process_graph(kind, rt, rt, stats_window=_window(seconds)) as graph:
+            if graph is None:
+                print("  real time, one process: graph did not connect")
+                return {}
+            ex, plant, _, controller = graph
+            cpu0, t0 = _cpu_self(), time.monotonic()
+            plant.start()
+            spin_for(ex, seconds)
+            wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
+            checks = controller.watchdog.checks
+            _drain_and_stop(ex, plant)
+            return _report("real time, one process", plant, wall, cpu, _commands_sent(controller), checks)
     finally:
-        ex.shutdown(timeout_sec=1.0)
-        for node in nodes:
-            node.destroy_node()
-        ctx.try_shutdown()
         normal_scheduling()
 
 
@@ -244,32 +244,18 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> di
 
 def lockstep(kind: str, seconds: float) -> None:
     config = ExperimentConfig(duration=seconds)
-    n = config.samples
-    ctx = Context()
-    rclpy.init(context=ctx, args=[])
-    ns = _namespace()
-    sim = [Parameter("use_sim_time", value=True)]
-    ex = make_executor(kind, ctx)
-    nodes = []
-    try:
-        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, max_samples=n,
-                               parameter_overrides=[Parameter("lockstep", value=True)])
-        nodes = [plant, AngleFilter(context=ctx, namespace=ns, parameter_overrides=sim),
-                 ControllerNode(context=ctx, namespace=ns, parameter_overrides=sim)]
-        for node in nodes:
-            ex.add_node(node)
-        spin_until(ex, plant.connected, 10.0)
-        t0 = time.monotonic()
-        plant.start()
-        spin_for(ex, 10.0 * seconds + 30.0, plant.done)
-        wall = time.monotonic() - t0
-        print(f"  lock-step, three nodes:   {plant.sample_index / wall:8.0f} steps/s "
-              f"({plant.sample_index} steps, {plant.stats.timeouts} timeouts)")
-    finally:
-        ex.shutdown(timeout_sec=1.0)
-        for node in nodes:
-            node.destroy_node()
-        ctx.try_shutdown()
+    with _one_process_graph(kind, [Parameter("lockstep", value=True)], [Parameter("use_sim_time", value=True)],
+                            max_samples=config.samples) as graph:
+        if graph is None:
+            print("  lock-step, three nodes: graph did not connect")
+        else:
+            ex, plant = graph[:2]
+            t0 = time.monotonic()
+            plant.start()
+            spin_for(ex, 10.0 * seconds + 30.0, plant.done)
+            wall = time.monotonic() - t0
+            print(f"  lock-step, three nodes:   {plant.sample_index / wall:8.0f} steps/s "
+                  f"({plant.sample_index} steps, {plant.stats.timeouts} timeouts)")
     t0 = time.monotonic()
     run_graph(config, executor=kind)
     wall = time.monotonic() - t0
