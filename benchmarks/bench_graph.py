@@ -5,6 +5,8 @@ For each executor (EventsExecutor, SingleThreadedExecutor):
 
 * idle, one process: CPU of the three nodes connected with no sample flowing (their timers and
   the middleware);
+* the timing floor: period jitter p99 of a 1 kHz loop with no work (``bench_wakeup.py``'s
+  ``time.sleep`` loop and bare rclpy timer), measured next to the graph because it drifts;
 
 * real time, one process, ``--seconds`` s: commands answered before the next tick, tick period
   jitter p50/p99, measurement->command latency p50/p99 (measured by the plant), lost messages,
@@ -45,6 +47,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
+import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -57,6 +60,9 @@ from circhyd_ros.ros.graph import run_graph  # noqa: E402
 from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
 from circhyd_ros.ros.runtime import (make_executor, normal_scheduling, spin_for, spin_forever,  # noqa: E402
                                      spin_until)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_wakeup import bare_timer_jitter_us, sleep_loop_jitter_us  # noqa: E402
 
 EXECUTOR_NAMES = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
 CHILDREN = {"filter": AngleFilter, "controller": ControllerNode}
@@ -174,6 +180,26 @@ def idle_graph(kind: str, seconds: float) -> None:
               f"over {wall:.1f} s")
 
 
+def timing_floor(kind: str, seconds: float) -> None:
+    """Period jitter of a 1 kHz loop with no work, measured now: a ``time.sleep`` loop and a bare
+    rclpy steady timer on this executor (bench_wakeup.py's floor), for the plant's tick to be read
+    against. This VM's floor drifts within minutes, so it is measured next to the graph."""
+    sleep_p99 = float(np.percentile(sleep_loop_jitter_us(seconds), 99))
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    ex = make_executor(kind, ctx)
+    node = rclpy.create_node("bench_floor", context=ctx, namespace=_namespace())
+    try:
+        ex.add_node(node)
+        timer_p99 = float(np.percentile(bare_timer_jitter_us(ex, node, seconds), 99))
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        ctx.try_shutdown()
+    print(f"  timing floor, no work, {seconds:g} s each: period jitter p99 {sleep_p99:.1f} us (time.sleep loop), "
+          f"{timer_p99:.1f} us (bare rclpy timer)")
+
+
 def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
     rt = _priority(priority)
     try:
@@ -285,7 +311,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="real-time run length (default 60)")
     parser.add_argument("--lockstep-seconds", type=float, default=5.0, help="simulated lock-step seconds")
     parser.add_argument("--executors", default="events,single", help="comma-separated: events, single")
-    parser.add_argument("--skip", default="", help="comma-separated sections to skip: idle,one,three,lockstep")
+    parser.add_argument("--skip", default="", help="comma-separated sections to skip: idle,floor,one,three,lockstep")
     parser.add_argument("--realtime-priority", type=int, default=0,
                         help="SCHED_FIFO priority of the real-time nodes (their realtime_priority; default 0: off)")
     parser.add_argument("--hogs", type=int, default=0, help="busy processes running during the real-time sections")
@@ -308,6 +334,8 @@ def main() -> int:
         print(f"{EXECUTOR_NAMES.get(kind, kind)}:")
         if "idle" not in skip:
             idle_graph(kind, 5.0)
+        if "floor" not in skip:
+            timing_floor(kind, 5.0)
         hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
         runs: dict[str, list[dict[str, float]]] = {"one": [], "three": []}
         try:

@@ -75,7 +75,8 @@ def _jitter_us(stamps_ns: list[int]) -> np.ndarray:
     return np.abs(np.diff(np.asarray(stamps_ns, dtype=float)) * 1e-3 - PAUSE_NS * 1e-3)
 
 
-def _sleep_loop(seconds: float) -> np.ndarray:
+def sleep_loop_jitter_us(seconds: float) -> np.ndarray:
+    """Period jitter (us) of a plain ``time.sleep`` loop to absolute 1 ms deadlines."""
     stamps, deadline = [], time.monotonic_ns()
     for _ in range(int(seconds * 1e9 / PAUSE_NS)):
         deadline += PAUSE_NS
@@ -86,7 +87,8 @@ def _sleep_loop(seconds: float) -> np.ndarray:
     return _jitter_us(stamps)
 
 
-def _bare_timer(ex, node: Node, seconds: float) -> np.ndarray:
+def bare_timer_jitter_us(ex, node: Node, seconds: float) -> np.ndarray:
+    """Period jitter (us) of a bare 1 ms steady-clock timer of ``node``, spun on ``ex``."""
     stamps: list[int] = []
     timer = node.create_timer(PAUSE_NS * 1e-9, lambda: stamps.append(time.monotonic_ns()),
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -133,8 +135,8 @@ def main() -> int:
         try:
             if args.realtime_priority:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
-            for title, jitter in (("time.sleep loop", lambda: _sleep_loop(args.floor_seconds)),
-                                  ("bare rclpy timer", lambda: _bare_timer(ex, nodes[0], args.floor_seconds))):
+            for title, jitter in (("time.sleep loop", lambda: sleep_loop_jitter_us(args.floor_seconds)),
+                                  ("bare rclpy timer", lambda: bare_timer_jitter_us(ex, nodes[0], args.floor_seconds))):
                 j = jitter()
                 print(f"    {title:24s} {np.percentile(j, 50):7.1f} / {np.percentile(j, 99):7.1f} / "
                       f"{np.percentile(j, 99.9):7.1f}")
