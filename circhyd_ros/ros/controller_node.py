@@ -36,20 +36,22 @@ published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
   published, the law is reset completely (``law_non_finite``); any exception likewise
   (``rejected.internal_error``).  Every published command is finite and within ``valve_limit``.
 
-Watchdog: a steady-clock timer (period ``estimate_timeout`` / 2, started by the first accepted estimate
-and restarted by every one after it, so that it only fires when estimates stop, never on a stream of
-them nor before the first) checks the age of the last accepted estimate; beyond ``estimate_timeout`` (default 5 ms) the controller
-publishes 0 V at once and at every further check (``watchdog: tripped``, level ERROR,
-``watchdog_trips``, ``null_commands``).  The first accepted estimate afterwards resumes control
-with :meth:`~circhyd_ros.core.controllers.Controller.reset_memory`: the ds/dt backward difference
-and its low-pass (sliding-mode laws), the PID integrator, derivative filter and previous error
-are cleared; phi_hat (bounded by the projection (21)) and the reference time origin are kept, so
-theta_d continues at the stamp.  After a long outage the error can be large, so the command
-re-engages over ``resume_ramp_time`` (default 50 ms, 0 = off): the law's output scaled by
-(j + 1) / n on the j-th of the n samples (by stamp), then unscaled; always within ``valve_limit``.  Under ``use_sim_time`` (lock-step) the age is measured
-in sim time, which advances only when the plant does: the watchdog cannot fire while the plant
-waits for commands, only if the plant advances without estimates (it then proceeds with null).
-The watchdog arms on the first estimate (``waiting`` before: no command is published).
+Watchdog: a steady-clock timer (period ``estimate_timeout`` / 2, started by the first accepted
+estimate and restarted by every one after it, so that it only fires when estimates stop, never on a
+stream of them nor before the first) checks the age of the last accepted estimate; beyond
+``estimate_timeout`` (default 5 ms) the controller publishes 0 V at once and at every further check
+(``watchdog: tripped``, level ERROR, ``watchdog_trips``, ``null_commands``). The first accepted
+estimate afterwards resumes control with
+:meth:`~circhyd_ros.core.controllers.Controller.reset_memory`: the ds/dt backward difference and its
+low-pass (sliding-mode laws), the PID integrator, derivative filter and previous error are cleared;
+phi_hat (bounded by the projection (21)) and the reference time origin are kept, so theta_d
+continues at the stamp. After a long outage the error can be large, so the command re-engages over
+``resume_ramp_time`` (default 50 ms, 0 = off): the law's output scaled by (j + 1) / n on the j-th of
+the n samples (by stamp), then unscaled; always within ``valve_limit``. Under ``use_sim_time``
+(lock-step) the age is measured in sim time, which advances only when the plant does: the watchdog
+cannot fire while the plant waits for commands, only if the plant advances without estimates (it
+then proceeds with null). The watchdog arms on the first estimate (``waiting`` before: no command is
+published).
 """
 from __future__ import annotations
 

@@ -36,8 +36,9 @@ Bad commands and faults (throttled warnings, at most one line per kind and secon
   there (``watchdog: tripped``, level ERROR, ``watchdog_trips``) until valid commands have
   answered ``command_resume_samples`` consecutive samples (``watchdog_resumes``); the commands
   before that are counted (``resume_pending``) and the valve stays at null meanwhile, so that a
-  late command of a dead controller cannot move it.  Before the first command the valve is at null (``waiting``).  In
-  lock-step the plant waits for each command instead (``lockstep_timeout``, then null).
+  late command of a dead controller cannot move it.  Before the first command the valve is at
+  null (``waiting``).  In lock-step the plant waits for each command instead
+  (``lockstep_timeout``, then null).
 
 Loop timing (answers in time, latency, period jitter, tick overruns) and these counters are
 reported once per ``diagnostics_period`` on ``/diagnostics`` as ``"<node>: loop"``.
