@@ -115,16 +115,10 @@ class ControllerNode(LogsFinalCounters, Node):
         qos_options = QoSOverridingOptions.with_default_policies()
         self._command_pub = self.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS,
                                                   qos_overriding_options=qos_options)
-        self.reference_readers = names.MatchedReaders()
-        self._reference_pub = self.create_publisher(JointState, names.REFERENCE, names.LOOP_QOS,
-                                                    qos_overriding_options=qos_options,
-                                                    event_callbacks=self.reference_readers.callbacks)
-        self.reference_readers.attach(self._reference_pub)
-        self.diagnostic_readers = names.MatchedReaders()
-        self._diag_pub = self.create_publisher(Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, names.LOOP_QOS,
-                                               qos_overriding_options=qos_options,
-                                               event_callbacks=self.diagnostic_readers.callbacks)
-        self.diagnostic_readers.attach(self._diag_pub)
+        self._reference_pub, self.reference_readers = names.MatchedReaders.publisher(
+            self, JointState, names.REFERENCE, names.LOOP_QOS, qos_overriding_options=qos_options)
+        self._diag_pub, self.diagnostic_readers = names.MatchedReaders.publisher(
+            self, Float64MultiArray, names.CONTROLLER_DIAGNOSTICS, names.LOOP_QOS, qos_overriding_options=qos_options)
         self._sub = self.create_subscription(JointState, names.JOINT_STATES, self._on_state, names.LOOP_QOS,
                                              qos_overriding_options=qos_options, raw=True)
         self._reset_srv = self.create_service(Trigger, names.RESET_SERVICE, self._on_reset)

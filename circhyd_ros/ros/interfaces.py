@@ -63,20 +63,24 @@ class MatchedReaders:
     """How many subscriptions a publisher has matched, kept by its ``matched`` events.
 
     ``get_subscription_count()`` asks the middleware each time (about 5 us, 10-20 us on a cold
-    cache): too much for a check per sample. Create the publisher with
-    ``event_callbacks=readers.callbacks`` and then call :meth:`attach` with it.
+    cache): too much for a check per sample. :meth:`publisher` creates a publisher together with
+    the readers count it keeps.
     """
 
     def __init__(self) -> None:
         self.count = 0
         self._publisher = None
-        self.callbacks = PublisherEventCallbacks(matched=self._on_matched)
 
-    def attach(self, publisher) -> MatchedReaders:
-        """Start from the publisher's current count (matches before its first event)."""
-        self._publisher = publisher
-        self.refresh()
-        return self
+    @classmethod
+    def publisher(cls, node, msg_type, topic: str, qos, **kwargs) -> tuple[object, MatchedReaders]:
+        """``node.create_publisher(msg_type, topic, qos, **kwargs)`` with its matched events
+        counted; (the publisher, its readers), counted from its current count on."""
+        readers = cls()
+        pub = node.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
+            matched=readers._on_matched), **kwargs)
+        readers._publisher = pub
+        readers.refresh()
+        return pub, readers
 
     def refresh(self) -> int:
         """Re-read the count from the middleware (e.g. before a run starts); the count."""

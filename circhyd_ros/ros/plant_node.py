@@ -147,11 +147,8 @@ class PlantSimulator(LogsFinalCounters, Node):
         qos_options = QoSOverridingOptions.with_default_policies()
         self._measured_pub = self.create_publisher(JointState, names.MEASURED_JOINT_STATES, names.LOOP_QOS,
                                                    qos_overriding_options=qos_options)
-        self.truth_readers = names.MatchedReaders()
-        self._truth_pub = self.create_publisher(Float64MultiArray, names.GROUND_TRUTH, names.LOOP_QOS,
-                                                qos_overriding_options=qos_options,
-                                                event_callbacks=self.truth_readers.callbacks)
-        self.truth_readers.attach(self._truth_pub)
+        self._truth_pub, self.truth_readers = names.MatchedReaders.publisher(
+            self, Float64MultiArray, names.GROUND_TRUTH, names.LOOP_QOS, qos_overriding_options=qos_options)
         self._clock_pub = (self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS) if self.lockstep
                            else None)
         self._command_sub = self.create_subscription(Float64, names.VALVE_COMMAND, self._on_command,
