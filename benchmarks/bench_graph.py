@@ -62,7 +62,7 @@ from circhyd_ros.ros.runtime import (make_executor, normal_scheduling, spin_for,
                                      spin_until)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_wakeup import bare_timer_jitter_us, sleep_loop_jitter_us  # noqa: E402
+from bench_wakeup import bare_timer_jitter_us, busy_processes, sleep_loop_jitter_us  # noqa: E402
 
 EXECUTOR_NAMES = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
 CHILDREN = {"filter": AngleFilter, "controller": ControllerNode}
@@ -336,9 +336,8 @@ def main() -> int:
             idle_graph(kind, 5.0)
         if "floor" not in skip:
             timing_floor(kind, 5.0)
-        hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
         runs: dict[str, list[dict[str, float]]] = {"one": [], "three": []}
-        try:
+        with busy_processes(args.hogs):
             for _ in range(max(args.repeat, 1)):
                 if "one" not in skip:
                     runs["one"].append(realtime_one_process(kind, args.seconds, args.realtime_priority))
@@ -348,10 +347,6 @@ def main() -> int:
                 for section, title in (("one", "real time, one process"), ("three", "real time, three processes")):
                     if runs[section]:
                         _print_spread(title, runs[section])
-        finally:
-            for hog in hogs:
-                hog.kill()
-                hog.wait()
         if "lockstep" not in skip:
             lockstep(kind, args.lockstep_seconds)
     return 0

@@ -19,6 +19,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST if unset; choose a ROS_DOMAIN_ID of your
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import subprocess
@@ -97,6 +98,18 @@ def bare_timer_jitter_us(ex, node: Node, seconds: float) -> np.ndarray:
     return _jitter_us(stamps)
 
 
+@contextlib.contextmanager
+def busy_processes(n: int):
+    """``n`` processes spinning in Python for the duration of the block: a loaded machine."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield hogs
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--repeats", type=int, default=2000)
@@ -131,21 +144,19 @@ def main() -> int:
         print(f"  timing floor, 1 kHz with no work, {args.floor_seconds:g} s, {args.hogs} busy processes, "
               f"{f'SCHED_FIFO {args.realtime_priority}' if args.realtime_priority else 'normal scheduler'}: "
               "period jitter p50 / p99 / p99.9 (us)")
-        hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.hogs)]
-        try:
+        with busy_processes(args.hogs):
             if args.realtime_priority:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
-            for title, jitter in (("time.sleep loop", lambda: sleep_loop_jitter_us(args.floor_seconds)),
-                                  ("bare rclpy timer", lambda: bare_timer_jitter_us(ex, nodes[0], args.floor_seconds))):
-                j = jitter()
-                print(f"    {title:24s} {np.percentile(j, 50):7.1f} / {np.percentile(j, 99):7.1f} / "
-                      f"{np.percentile(j, 99.9):7.1f}")
-        finally:
-            if args.realtime_priority:
-                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-            for hog in hogs:
-                hog.kill()
-                hog.wait()
+            try:
+                for title, jitter in (("time.sleep loop", lambda: sleep_loop_jitter_us(args.floor_seconds)),
+                                      ("bare rclpy timer",
+                                       lambda: bare_timer_jitter_us(ex, nodes[0], args.floor_seconds))):
+                    j = jitter()
+                    print(f"    {title:24s} {np.percentile(j, 50):7.1f} / {np.percentile(j, 99):7.1f} / "
+                          f"{np.percentile(j, 99.9):7.1f}")
+            finally:
+                if args.realtime_priority:
+                    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     finally:
         ex.shutdown(timeout_sec=1.0)
         for node in nodes:
