@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from .params import PlantParameters, TimingParameters
 
@@ -54,9 +55,10 @@ def generalized_parameters(p: PlantParameters) -> GeneralizedParameters:
     return GeneralizedParameters(phi_1, phi_2, phi_3, be * kc * vsum / den, v1 * v2 / den)
 
 
-@dataclass(frozen=True)
-class PlantState:
-    """Physical state at a sample instant (ground truth, never seen by the controller)."""
+class PlantState(NamedTuple):
+    """Physical state at a sample instant (ground truth, never seen by the controller).
+
+    A NamedTuple, not a frozen dataclass: one is built per sample, in a quarter of the time."""
 
     time: float
     angle: float

@@ -211,7 +211,7 @@ def test_bang_bang_keeps_pressures_in_range_and_everything_finite(plant_params, 
     overshoot = (tau + math.sqrt(tau ** 2 + k * p.inertia * w_max ** 2)) / k
     for u, n in segments:
         for s in run(plant, [u] * n):
-            values = dataclasses.astuple(s)
+            values = tuple(s)
             assert all(math.isfinite(v) for v in values)
             assert p.tank_pressure <= s.pressure_1 <= p.supply_pressure
             assert p.tank_pressure <= s.pressure_2 <= p.supply_pressure

@@ -9,7 +9,6 @@ the servo valve.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import random
 
@@ -163,7 +162,7 @@ def commands(seed, n):
     return out[:n]
 
 
-NAMES = [f.name for f in dataclasses.fields(PlantState)]
+NAMES = list(PlantState._fields)
 CASES = {
     "table 2 into the upper stop": (dict(), TimingParameters(), 0.9, False, 1),
     "servo valve, friction, disturbance, payload, tank pressure, various delays": (
@@ -186,7 +185,7 @@ def test_nonlinear_plant_matches_the_plain_reference(plant_params, case):
     fast, plain = [], []
     for u in commands(seed, 400):
         delay = rng.choice([None, 0.0, 3.3e-4, 1.0e-3]) if vary_delay else None
-        fast.append(dataclasses.astuple(plant.step(u, delay)))
+        fast.append(tuple(plant.step(u, delay)))
         plain.append(reference.step(u, delay))
     fast, plain = np.array(fast), np.array(plain)
     scale = np.max(np.abs(plain), axis=0)            # per quantity: pressures reach P_t = 0
