@@ -13,15 +13,16 @@ For each executor (EventsExecutor, SingleThreadedExecutor):
   CPU of one core;
 * real time, three processes (the plant here, filter and controller as child processes with
   the same executor kind): latency p99, in time, lost, CPU of the three;
-* lock-step, one process: simulated steps per second of the three nodes alone and of
-  ``run_graph`` (with its recorder, setup included).
+* lock-step, one process: simulated steps per second of the three nodes alone (with the plant's
+  default ``clock_period`` and with ``/clock`` at every sample) and of ``run_graph`` (with its
+  recorder; over the whole call and steady).
 
 ``--realtime-priority N`` runs the real-time nodes with their ``realtime_priority`` parameter
 (SCHED_FIFO; needs the privilege, else each node warns and runs normally); ``--hogs N`` keeps N
 busy processes running during the real-time sections (a loaded machine; their CPU is not counted).
 
-``--repeat N`` runs each real-time section N times, alternating, and prints the median and range
-of every figure (this VM's timing drifts by tens of percent within minutes, so one run proves
+``--repeat N`` runs each section N times, alternating, and prints the median and range of every
+figure (this VM's timing drifts by tens of percent within minutes, so one run proves
 little).
 
 Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_graph.py --seconds 60``.  Set
@@ -268,24 +269,61 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> di
             child.wait()
 
 
-def lockstep(kind: str, seconds: float) -> None:
+def lockstep_three_nodes(kind: str, seconds: float, clock_period: float | None = None) -> float:
+    """Simulated steps per second of the three nodes alone in lock-step (NaN if they do not
+    connect); ``clock_period``: the plant's (None: its default)."""
     config = ExperimentConfig(duration=seconds)
-    with _one_process_graph(kind, [Parameter("lockstep", value=True)], [Parameter("use_sim_time", value=True)],
+    plant_params = [Parameter("lockstep", value=True)]
+    if clock_period is not None:
+        plant_params.append(Parameter("clock_period", value=clock_period))
+    with _one_process_graph(kind, plant_params, [Parameter("use_sim_time", value=True)],
                             max_samples=config.samples) as graph:
         if graph is None:
-            print("  lock-step, three nodes: graph did not connect")
-        else:
-            ex, plant = graph[:2]
-            t0 = time.monotonic()
-            plant.start()
-            spin_for(ex, 10.0 * seconds + 30.0, plant.done)
-            wall = time.monotonic() - t0
-            print(f"  lock-step, three nodes:   {plant.sample_index / wall:8.0f} steps/s "
-                  f"({plant.sample_index} steps, {plant.stats.timeouts} timeouts)")
+            return math.nan
+        ex, plant = graph[:2]
+        t0 = time.monotonic()
+        plant.start()
+        spin_for(ex, 10.0 * seconds + 30.0, plant.done)
+        wall = time.monotonic() - t0
+        if plant.stats.timeouts:
+            print(f"    ({plant.stats.timeouts} lock-step timeouts)")
+        return plant.sample_index / wall
+
+
+def lockstep_run_graph(kind: str, seconds: float) -> tuple[float, float]:
+    """Steps per second of ``run_graph`` (its recorder included): over the whole call, set-up and
+    teardown included, and steady (between its first and last progress report)."""
+    config = ExperimentConfig(duration=seconds)
+    reports: list[tuple[float, float]] = []
     t0 = time.monotonic()
-    run_graph(config, executor=kind)
+    run_graph(config, executor=kind, progress=lambda f: reports.append((time.monotonic(), f)))
     wall = time.monotonic() - t0
-    print(f"  lock-step, run_graph:     {config.samples / wall:8.0f} steps/s (recorder and setup included)")
+    (t_first, f_first), (t_last, f_last) = reports[0], reports[-1]
+    steady = (f_last - f_first) * config.samples / (t_last - t_first) if t_last > t_first else math.nan
+    return config.samples / wall, steady
+
+
+LOCKSTEP_FIGURES = (("default", "three nodes, /clock every 10 ms"), ("every", "three nodes, /clock every sample"),
+                    ("graph", "run_graph, set-up included"), ("steady", "run_graph, steady"))
+
+
+def lockstep(kind: str, seconds: float, repeat: int = 1) -> None:
+    """Lock-step steps per second: the three nodes with the plant's default clock_period and with
+    /clock at every sample, and run_graph; median and range over ``repeat`` alternating runs."""
+    runs: dict[str, list[float]] = {key: [] for key, _ in LOCKSTEP_FIGURES}
+    period = TimingParameters().sample_period
+    for _ in range(max(repeat, 1)):
+        runs["default"].append(lockstep_three_nodes(kind, seconds))
+        runs["every"].append(lockstep_three_nodes(kind, seconds, clock_period=period))
+        graph, steady = lockstep_run_graph(kind, seconds)
+        runs["graph"].append(graph)
+        runs["steady"].append(steady)
+    print(f"  lock-step, {seconds:g} simulated s" + (f", {repeat} runs: median (min - max)" if repeat > 1 else "")
+          + "  [steps/s]")
+    for key, label in LOCKSTEP_FIGURES:
+        values = sorted(runs[key])
+        spread = f" ({values[0]:.0f} - {values[-1]:.0f})" if len(values) > 1 else ""
+        print(f"    {label:34s} {statistics.median(values):8.0f}{spread}")
 
 
 def child(name: str, kind: str, namespace: str, priority: int) -> int:
@@ -316,8 +354,9 @@ def main() -> int:
                         help="SCHED_FIFO priority of the real-time nodes (their realtime_priority; default 0: off)")
     parser.add_argument("--hogs", type=int, default=0, help="busy processes running during the real-time sections")
     parser.add_argument("--repeat", type=int, default=1,
-                        help="run each real-time section this many times (alternating) and print the median and "
-                             "range of each figure: this VM's timing drifts by tens of percent within minutes")
+                        help="run each section (real time, lock-step) this many times, alternating, and print the "
+                             "median and range of each figure: this VM's timing drifts by tens of percent within "
+                             "minutes")
     parser.add_argument("--child", choices=sorted(CHILDREN), help=argparse.SUPPRESS)
     parser.add_argument("--executor", default="events", help=argparse.SUPPRESS)
     parser.add_argument("--namespace", default="/", help=argparse.SUPPRESS)
@@ -348,7 +387,7 @@ def main() -> int:
                     if runs[section]:
                         _print_spread(title, runs[section])
         if "lockstep" not in skip:
-            lockstep(kind, args.lockstep_seconds)
+            lockstep(kind, args.lockstep_seconds, args.repeat)
     return 0
 
 

@@ -509,6 +509,12 @@ class PlantNodeParameters(ParameterGroup):
     lockstep_timeout: float = quantity(
         1.0, "Lock-step: wall time to wait for the command answering a sample before proceeding with the "
         "valve at null (each timeout is counted and logged)", "s", 1.0e-3, 3600.0)
+    clock_period: float = quantity(
+        0.01, "Lock-step: simulated time between two /clock messages, rounded to whole samples (up to "
+        "timing.sample_period: every sample). Each /clock costs every use_sim_time node a message and a "
+        "Python callback, which at every sample slows the lock-step graph markedly (benchmarks/"
+        "bench_graph.py prints both); the nodes' now() steps by this much, the loop itself runs on the "
+        "message stamps", "s", 0.0, 1.0)
     diagnostics_period: float = _diagnostics_period()
     invalid_command_policy: str = quantity(
         "hold", "What a non-finite valve command (NaN, +-inf) is replaced by: hold = the last valid command, "

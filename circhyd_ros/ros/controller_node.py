@@ -48,10 +48,11 @@ phi_hat (bounded by the projection (21)) and the reference time origin are kept,
 continues at the stamp. After a long outage the error can be large, so the command re-engages over
 ``resume_ramp_time`` (default 50 ms, 0 = off): the law's output scaled by (j + 1) / n on the j-th of
 the n samples (by stamp), then unscaled; always within ``valve_limit``. Under ``use_sim_time``
-(lock-step) the age is measured in sim time, which advances only when the plant does: the watchdog
-cannot fire while the plant waits for commands, only if the plant advances without estimates (it
-then proceeds with null). The watchdog arms on the first estimate (``waiting`` before: no command is
-published).
+(lock-step) the age is sim time now minus the stamp of the last accepted estimate (the stamps are
+sim time, and ``/clock`` may step by several samples: plant_sim's ``clock_period``). Sim time
+advances only when the plant does: the watchdog cannot fire while the plant waits for commands,
+only if the plant advances without estimates (it then proceeds with null). The watchdog arms on
+the first estimate (``waiting`` before: no command is published).
 """
 from __future__ import annotations
 
@@ -224,7 +225,7 @@ class ControllerNode(LogsFinalCounters, Node):
         if accepted is None:
             return
         (x1, x2, x3), stamp_ns, verdict, missed = accepted
-        resumed = self.watchdog.feed()
+        resumed = self.watchdog.feed(stamp_ns if self._sim_time else None)
         self._watchdog_timer.reset()          # (re)starts it: it fires only once estimates stop
         if verdict == "first":
             self._origin_ns = stamp_ns

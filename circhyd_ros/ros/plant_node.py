@@ -13,8 +13,9 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   the last command and is counted late.  Stamps are ROS time at the start plus k samples.
 * Lock-step (``lockstep: true``): sample k+1 is computed only when the command answering k has
   arrived, applied at t_k + timing.computation_delay exactly as the pure core does; stamps are
-  k * sample_period from 0 and ``/clock`` is published before each sample, so the other nodes run
-  on sim time (``use_sim_time: true``).  A command that does not come within
+  k * sample_period from 0 and ``/clock`` is published before every sample whose time is a multiple
+  of ``clock_period`` (rounded to whole samples; 10 ms, every 10th sample, by default), so the other
+  nodes run on sim time (``use_sim_time: true``).  A command that does not come within
   ``lockstep_timeout`` s of wall time is reported and the sample proceeds with the valve at null.
   In lock-step the plant starts once ``measured_joint_states`` has a subscriber and
   ``valve_command`` a publisher.
@@ -141,6 +142,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._sensor = AngleSensor(value(SensorParameters))
         self.lockstep = self._local.lockstep
         self._period_ns = names.period_ns(self._timing.sample_period)
+        self._clock_every = self._samples_per_clock()
         self.max_samples = max_samples
         self.stats = LoopStatistics(window=stats_window)
 
@@ -184,7 +186,8 @@ class PlantSimulator(LogsFinalCounters, Node):
         if autostart and not self.lockstep:
             self.start()
         use_realtime_priority(self, self._local.realtime_priority)
-        mode = "lock-step (sim time, /clock)" if self.lockstep else "real time"
+        mode = (f"lock-step (sim time, /clock every {self._clock_every} samples)" if self.lockstep
+                else "real time")
         self.get_logger().info(f"plant_sim ready: {mode}, sample period {self._timing.sample_period:g} s, "
                                f"joint {self._local.joint_name!r}")
 
@@ -238,8 +241,13 @@ class PlantSimulator(LogsFinalCounters, Node):
                 self._timing = group
             elif cls is PlantNodeParameters:
                 self._local = group
+                self._clock_every = self._samples_per_clock()
                 self._measured_codec = cdr.JointStateCodec([group.joint_name], ("position",))
                 self.command_watchdog.set_timeout(group.command_timeout)
+
+    def _samples_per_clock(self) -> int:
+        """Lock-step: /clock goes out every this many samples (clock_period in whole samples, >= 1)."""
+        return max(1, round(self._local.clock_period / self._timing.sample_period))
 
     def _advance(self, command: float, delay: float) -> None:
         """Integrate the current sample with ``command`` switched ``delay`` s into it."""
@@ -253,7 +261,7 @@ class PlantSimulator(LogsFinalCounters, Node):
             return
         sec, nanosec = divmod(self._origin_ns + self._k * self._period_ns, 1_000_000_000)
         s = self._state
-        if self._clock_pub is not None:
+        if self._clock_pub is not None and self._k % self._clock_every == 0:
             self._clock_pub.publish(cdr.encode_clock(sec, nanosec))
         y = self._sensor.read(s.angle)
         data = self._measured_codec.pack(sec, nanosec, "", (y,))

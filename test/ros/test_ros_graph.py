@@ -50,7 +50,7 @@ def test_lockstep_recording_holds_every_published_message(tmp_path):
     loop = [t for t in counts if not t.endswith(("/diagnostics", "/parameter_events")) or "controller" in t]
     assert len(loop) == 7                                   # six loop topics and /clock
     for topic in loop:
-        assert counts[topic] == 600, topic
+        assert counts[topic] == (60 if topic == "/clock" else 600), topic     # /clock: clock_period 10 ms
     command_topic = next(t for t in counts if t.endswith("/valve_command"))
     recorded = [deserialize_message(m.data, Float64).data
                 for m in BagReader(tmp_path / "run.mcap").messages([command_topic])]
@@ -81,8 +81,8 @@ def test_lockstep_recording_waits_for_a_slow_disk_instead_of_dropping(tmp_path, 
     result = run_graph(config, record_dir=tmp_path, namespace="/slow_disk")
     rec = result.metrics["recording"]
     assert rec["dropped"] == 0 and rec["complete"]
-    loop = {t: n for t, n in rec["counts"].items() if t.startswith("/slow_disk/") or t == "/clock"}
-    assert len(loop) == 7 and set(loop.values()) == {1500}, loop
+    loop = {t: n for t, n in rec["counts"].items() if t.startswith("/slow_disk/")}
+    assert len(loop) == 6 and set(loop.values()) == {1500} and rec["counts"]["/clock"] == 150, rec["counts"]
     # and the pauses changed nothing: no lock-step timeout, the pure core's numbers
     assert {k: v for k, v in result.metrics.items() if k != "recording"} == simulate(config).metrics
 
@@ -217,6 +217,47 @@ def test_lockstep_plant_ignores_use_sim_time_for_its_own_timers(ros):
     ros.add(ControllerNode, parameter_overrides=SIM_TIME)
     assert ros.spin_until(lambda: plant.finished, 10.0)
     assert plant.stats.answers == 50 and plant.stats.timeouts == 0
+
+
+def _lockstep_graph_with_clock_probe(ros, plant_params: list[Parameter], max_samples: int):
+    """A lock-step graph, connected, not started, and the list the probe fills with /clock times (ns)."""
+    from rclpy.time import Time
+    from rosgraph_msgs.msg import Clock
+
+    plant = ros.add(PlantSimulator, autostart=False, max_samples=max_samples,
+                    parameter_overrides=LOCKSTEP + plant_params)
+    ros.add(AngleFilter, parameter_overrides=SIM_TIME)
+    ctrl = ros.add(ControllerNode, parameter_overrides=SIM_TIME)
+    got: list[int] = []
+    sub = ros.probe.create_subscription(Clock, names.CLOCK, lambda m: got.append(Time.from_msg(m.clock).nanoseconds),
+                                        names.CLOCK_QOS)
+    assert ros.spin_until(lambda: plant.connected() and sub.get_publisher_count() > 0, 10.0)
+    return plant, ctrl, got
+
+
+@pytest.mark.parametrize("clock_period, every", [(None, 10), (0.001, 1), (0.003, 3), (0.0, 1)])
+def test_lockstep_clock_goes_out_every_clock_period(ros, clock_period, every):
+    params = [Parameter("clock_period", value=clock_period)] if clock_period is not None else []
+    plant, ctrl, got = _lockstep_graph_with_clock_probe(ros, params, max_samples=50)
+    plant.start()
+    assert ros.spin_until(lambda: plant.finished and len(got) == len(range(0, 50, every)), 10.0)
+    assert got == [k * 1_000_000 for k in range(0, 50, every)]
+    assert ctrl.get_clock().now().nanoseconds == got[-1]          # the nodes' sim time follows it
+
+
+def test_lockstep_clock_period_changes_live(ros):
+    plant, _, got = _lockstep_graph_with_clock_probe(ros, [], max_samples=100_000)
+    plant.start()
+    assert ros.spin_until(lambda: len(got) >= 20, 10.0)
+    [result] = ros.set_parameters(plant, clock_period=0.002)
+    assert result.successful
+    changed_at = len(got)
+    assert ros.spin_until(lambda: len(got) >= changed_at + 20, 10.0)
+    steps = np.diff(got) // 1_000_000
+    assert set(steps[:19]) == {10} and set(steps[-10:]) == {2}       # 10 ms, then every other sample
+    assert set(steps) <= {2, 4, 6, 8, 10} and list(steps) == sorted(steps, reverse=True)   # one switch
+    [rejected] = ros.set_parameters(plant, clock_period=-0.001)
+    assert not rejected.successful and plant._local.clock_period == 0.002
 
 
 def test_progress_is_reported():

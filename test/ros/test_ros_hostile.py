@@ -520,6 +520,27 @@ def test_lockstep_watchdog_never_fires_spuriously_and_nulls_when_the_plant_runs_
     assert ctrl.watchdog.state == "ok" and ctrl.health.events["history_resets"] == 1
 
 
+def test_sim_time_watchdog_ages_estimates_by_their_stamps_so_a_coarse_clock_never_trips_it(ros):
+    # /clock every 10 samples (plant_sim's default clock_period): sim time lags the stamps by up to
+    # 9 ms, more than the 5 ms timeout. A check that comes just after a /clock, before that
+    # sample's estimate, must not trip; aged by the clock at feed time it would.
+    clock = FakeClock(0)
+    ctrl = make_controller(ros, clock, use_sim_time=True, diagnostics_period=0.0)
+    for k in range(100):
+        clock.ns = (k // 10) * 10 * MS
+        ctrl._on_state(wire(estimate(k, 0.01, 0.05)))
+        if k % 10 == 9:
+            clock.ns = (k + 1) * MS                 # the next /clock; its estimate is still on the way
+            ctrl._on_watchdog()
+            ctrl._on_watchdog()                     # (a second check: past the stall rule)
+    assert ctrl.watchdog.trips == 0 and 0.0 not in ctrl._command_pub.got
+    # The estimates stop while sim time goes on (the plant proceeds without commands).
+    clock.ns = 110 * MS
+    ctrl._on_watchdog()
+    ctrl._on_watchdog()
+    assert ctrl.watchdog.trips == 1 and ctrl._command_pub.got[-1] == 0.0
+
+
 # -- hypothesis: arbitrary contents ------------------------------------------------------------
 @pytest.fixture(scope="module")
 def bare_nodes():
