@@ -122,6 +122,13 @@ def _report(title: str, plant: PlantSimulator, wall: float, cpu: float, sent: in
             "lost": math.nan if sent is None else float(sent - received), "cpu": 100.0 * cpu / wall}
 
 
+def _print_reports(nodes) -> None:
+    """How long the nodes' /diagnostics reports took (each goes out in its loop's slack)."""
+    parts = [f"{node.get_name()} {node.health.reports} x {node.health.report_ns * 1e-3 / node.health.reports:.0f} us "
+             f"(longest {node.health.longest_report_ns * 1e-3:.0f})" for node in nodes if node.health.reports]
+    print(f"    /diagnostics reports            {'; '.join(parts) or 'none'}")
+
+
 def _print_spread(title: str, runs: list[dict[str, float]]) -> None:
     """Median and range of each figure over repeated runs."""
     print(f"  {title}, {len(runs)} runs: median (min - max)")
@@ -215,7 +222,9 @@ def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[s
             wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
             checks = controller.watchdog.checks
             _drain_and_stop(ex, plant)
-            return _report("real time, one process", plant, wall, cpu, _commands_sent(controller), checks)
+            figures = _report("real time, one process", plant, wall, cpu, _commands_sent(controller), checks)
+            _print_reports(graph[1:])
+            return figures
     finally:
         normal_scheduling()
 

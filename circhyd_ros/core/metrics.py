@@ -20,6 +20,25 @@ METRIC_ROWS = (
 )
 
 
+def percentiles(values: Sequence[float] | np.ndarray, qs: Sequence[float]) -> list[float]:
+    """The ``qs`` percentiles (0-100) of ``values``, interpolated linearly as numpy's default
+    method does; NaN for no values.
+
+    One ``numpy.partition`` at the ranks needed: the nodes' once-a-second reports call it between
+    two samples of the 1 kHz loop, where the many Python layers of ``numpy.percentile`` cost
+    more than the whole sample's work.
+    """
+    x = np.asarray(values, dtype=float)
+    n = x.size
+    if n == 0:
+        return [math.nan] * len(qs)
+    positions = [(n - 1) * q / 100.0 for q in qs]
+    below = [min(int(p), n - 1) for p in positions]
+    above = [min(i + 1, n - 1) for i in below]
+    part = np.partition(x, sorted(set(below + above)))
+    return [float(part[i] + (part[j] - part[i]) * (p - i)) for p, i, j in zip(positions, below, above)]
+
+
 def evaluation_start(duration: float) -> float:
     """Start of the evaluation window: 20 s (the paper's "after 20 seconds"), or half of a shorter run."""
     return 20.0 if duration >= 40.0 else 0.5 * duration

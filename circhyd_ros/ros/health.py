@@ -14,7 +14,12 @@
 * :class:`NodeHealth`: the counters of one node (rejected inputs by reason, events, inputs
   handled, missed deadlines) and its ``diagnostic_msgs/DiagnosticArray`` on the absolute topic
   ``/diagnostics`` (the ROS convention, so that aggregators see every node), one status named
-  ``"<fully qualified node name>: loop"`` per report, published on a steady-clock timer.
+  ``"<fully qualified node name>: loop"`` per report, due on a steady-clock timer.  A report
+  takes far longer than a sample's work (the plant's: its loop statistics, about thirty
+  key/values), so it goes out in the loop's slack: when the timer finds the node in its loop
+  (an input handled within the last sample period) the report waits for the end of the next
+  input's handling, after the node's output, instead of delaying a tick or an answer; a node
+  with no input, or a report already deferred for a whole period, reports at the timer.
 """
 from __future__ import annotations
 
@@ -258,9 +263,13 @@ class NodeHealth:
         self.reports = 0
         self._last_report = self._snapshot()
         self._last_report_ns = steady_ns()
+        self._last_input_ns: int | None = None       # end of the last input's handling
+        self.report_pending = False                  # due, waiting for the end of the next input
+        self.report_ns = 0                           # time spent in reports, in total
+        self.longest_report_ns = 0
         self.name = status_name(node)
         self._pub = node.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
-        self._timer = (node.create_timer(self.period, self.publish, clock=steady_clock())
+        self._timer = (node.create_timer(self.period, self.report_due, clock=steady_clock())
                        if self.period > 0.0 else None)
 
     # -- counting --------------------------------------------------------------------------
@@ -285,13 +294,29 @@ class NodeHealth:
         return time.monotonic_ns()
 
     def end(self, started_ns: int) -> None:
-        """An input handled; a handling time beyond the sample period is a missed deadline."""
-        took = time.monotonic_ns() - started_ns
+        """An input handled; a handling time beyond the sample period is a missed deadline.
+        Publishes the report if it is due (see the module docstring)."""
+        now = time.monotonic_ns()
+        took = now - started_ns
         self.handled += 1
+        self._last_input_ns = now
         if took > self.max_handling_ns:
             self.max_handling_ns = took
         if took > self.deadline_ns:
             self.missed_deadlines += 1
+        if self.report_pending:
+            self.report_pending = False
+            self.publish()
+
+    def report_due(self) -> None:
+        """The report timer: publish now, or at the end of the next input if the loop runs."""
+        last = self._last_input_ns
+        in_loop = last is not None and steady_ns() - last <= self.deadline_ns
+        if in_loop and not self.report_pending:
+            self.report_pending = True
+            return
+        self.report_pending = False
+        self.publish()
 
     def counters(self) -> dict[str, object]:
         """Every counter, flat (``rejected.<reason>``, events, watchdog), for logs and tests."""
@@ -365,10 +390,15 @@ class NodeHealth:
                                 values=[KeyValue(key=k, value=_format(v)) for k, v in values.items()])
 
     def publish(self) -> None:
+        """Publish the report now (:attr:`report_ns` and :attr:`longest_report_ns` time it)."""
+        started = steady_ns()
         array = DiagnosticArray(status=[self.status()])
         array.header.stamp = self.node.get_clock().now().to_msg()
         self.reports += 1
         self._pub.publish(array)
+        took = steady_ns() - started
+        self.report_ns += took
+        self.longest_report_ns = max(self.longest_report_ns, took)
 
 
 def accept_joint_state(msg: JointStateView, joint: str, fields: Sequence[str], label: str, health: NodeHealth,

@@ -46,10 +46,8 @@ reported once per ``diagnostics_period`` on ``/diagnostics`` as ``"<node>: loop"
 """
 from __future__ import annotations
 
-import itertools
 import math
 import time
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -62,6 +60,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
+from ..core.metrics import percentiles
 from ..core.params import PlantParameters, SensorParameters, TimingParameters
 from ..core.plant import NonlinearPlant, PlantState
 from ..core.sensor import AngleSensor
@@ -73,6 +72,35 @@ from .parameters import NodeParameters
 from .runtime import run_node, use_realtime_priority
 
 NODE_NAME = "plant_sim"
+
+
+class SampleWindow:
+    """The most recent ``capacity`` integer samples, a ring buffer: an append allocates nothing,
+    and the recent samples come back as one array (for percentiles)."""
+
+    def __init__(self, capacity: int):
+        self._data = np.zeros(max(int(capacity), 1), dtype=np.int64)
+        self._next = 0               # where the next sample goes
+        self._count = 0
+
+    def append(self, value: int) -> None:
+        i = self._next
+        self._data[i] = value
+        i += 1
+        self._next = 0 if i == self._data.size else i
+        if self._count < self._data.size:
+            self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def recent(self, n: int | None = None) -> np.ndarray:
+        """The last ``n`` samples (default: all those kept), oldest first."""
+        n = self._count if n is None else min(n, self._count)
+        end = self._next
+        if n <= end:
+            return self._data[end - n:end]
+        return np.concatenate((self._data[end - n:], self._data[:end]))      # wraps around
 
 
 @dataclass
@@ -89,12 +117,12 @@ class LoopStatistics:
     rejected: int = 0             # non-finite commands
     clamped: int = 0              # commands beyond the valve limit, clamped
     overruns: int = 0             # ticks more than half a period late (real time)
-    latency_ns: deque = field(default_factory=deque)
-    period_ns: deque = field(default_factory=deque)
+    latency_ns: SampleWindow = field(init=False)
+    period_ns: SampleWindow = field(init=False)
 
     def __post_init__(self):
-        self.latency_ns = deque(maxlen=self.window)
-        self.period_ns = deque(maxlen=self.window)
+        self.latency_ns = SampleWindow(self.window)
+        self.period_ns = SampleWindow(self.window)
 
     def summary(self, period: float, last: int | None = None) -> dict[str, float]:
         """Counts, the in-time fraction and latency / jitter percentiles (us) of the ``last`` samples."""
@@ -103,15 +131,10 @@ class LoopStatistics:
                                   "clamped", "overruns")}
         out["in_time_fraction"] = self.in_time / self.samples if self.samples else math.nan
 
-        def recent(values: deque) -> np.ndarray:
-            data = values if last is None else list(itertools.islice(reversed(values), last))
-            return np.asarray(data, dtype=float) * 1e-3
-
-        lat = recent(self.latency_ns)
-        jit = np.abs(recent(self.period_ns) - period * 1e6)
-        for key, data in (("latency", lat), ("jitter", jit)):
-            for q in (50, 99):
-                out[f"{key}_p{q}_us"] = float(np.percentile(data, q)) if data.size else math.nan
+        jitter = np.abs(self.period_ns.recent(last) - period * 1e9)
+        for key, data in (("latency", self.latency_ns.recent(last)), ("jitter", jitter)):
+            p50, p99 = percentiles(data, (50, 99))
+            out[f"{key}_p50_us"], out[f"{key}_p99_us"] = p50 * 1e-3, p99 * 1e-3
         return out
 
 

@@ -5,8 +5,10 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from circhyd_ros.core.metrics import DEG_PER_RAD, evaluation_start, tracking_metrics
+from circhyd_ros.core.metrics import DEG_PER_RAD, evaluation_start, percentiles, tracking_metrics
 
 DT = 0.01
 N = 1000                                  # 10 s: the default window starts at 5 s (sample 500)
@@ -87,3 +89,17 @@ def test_bad_series_are_rejected():
         tracking_metrics(TIME, np.zeros(N), np.zeros(N), np.zeros(3), 10.0)
     with pytest.raises(ValueError, match="no samples after t = 50"):
         tracking_metrics(TIME, np.zeros(N), np.zeros(N), np.zeros(N), 10.0, window_start=50.0)
+
+
+@given(st.lists(st.integers(-10**12, 10**12), min_size=1, max_size=300),
+       st.lists(st.floats(0.0, 100.0), min_size=1, max_size=4))
+def test_percentiles_equal_numpys_linear_method(values, qs):
+    np.testing.assert_allclose(percentiles(values, qs), np.percentile(np.asarray(values, float), qs),
+                               rtol=1e-12, atol=1e-3)
+
+
+def test_percentiles_of_nothing_are_nan_and_of_an_array_leave_it_alone():
+    assert all(math.isnan(v) for v in percentiles([], (50, 99)))
+    data = np.array([5, 1, 4, 2, 3], dtype=np.int64)
+    assert percentiles(data, (0, 50, 100, 25)) == [1.0, 3.0, 5.0, 2.0]
+    assert data.tolist() == [5, 1, 4, 2, 3]                  # partitioned a copy

@@ -30,7 +30,7 @@ from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.health import StampSequence, ThrottledLog, Watchdog, status_values
 from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters
-from circhyd_ros.ros.plant_node import PlantSimulator
+from circhyd_ros.ros.plant_node import LoopStatistics, PlantSimulator, SampleWindow
 
 JOINT = DEFAULT_JOINT_NAME
 MS = 1_000_000
@@ -492,6 +492,49 @@ def test_every_node_reports_on_the_absolute_diagnostics_topic(ros):
     assert values["watchdog"] == "waiting"
     plant_values = status_values(got[f"{ros.namespace}/plant_sim: loop"])
     assert {"watchdog", "in_time", "late", "rejected.non_finite", "clamped"} <= set(plant_values)
+
+
+def test_a_report_due_while_the_loop_runs_waits_for_the_end_of_the_next_input(ros):
+    filt = make_filter(ros)
+    order: list[str] = []
+    filt._pub.publish = lambda data: order.append("estimate")
+    filt.health._pub = type("Reports", (), {"publish": lambda self, msg: order.append("report")})()
+    health = filt.health
+    health.report_due()                             # no input yet: at once
+    assert order == ["report"]
+    filt._on_measurement(wire(reading(1, 0.1)))
+    health.report_due()                             # the loop runs: after the next input's output
+    assert order == ["report", "estimate"] and health.report_pending
+    filt._on_measurement(wire(reading(2, 0.1)))
+    assert order == ["report", "estimate", "estimate", "report"] and not health.report_pending
+    health.report_due()
+    health.report_due()                             # deferred for a whole period: at once
+    assert order[-1] == "report" and order.count("report") == 3 and not health.report_pending
+    time.sleep(2 * health.deadline_ns * 1e-9)       # the loop stopped: at once
+    health.report_due()
+    assert order.count("report") == 4 and not health.report_pending
+
+
+@given(st.integers(1, 40), st.lists(st.integers(-10**15, 10**15), max_size=120), st.integers(0, 60))
+def test_sample_window_keeps_the_most_recent_samples_in_order(capacity, values, n):
+    window = SampleWindow(capacity)
+    for v in values:
+        window.append(v)
+    kept = values[-capacity:]
+    assert len(window) == len(kept)
+    assert window.recent().tolist() == kept
+    assert window.recent(n).tolist() == (kept[-n:] if n else [])
+
+
+def test_loop_statistics_summary_takes_the_last_samples():
+    stats = LoopStatistics(window=100)
+    for k in range(250):
+        stats.latency_ns.append(1000 * k)                  # 0 .. 249 us
+        stats.period_ns.append(1_000_000 + 1000 * (k % 2))  # 0 or 1 us of jitter
+    s = stats.summary(1.0e-3, last=51)
+    assert s["latency_p50_us"] == pytest.approx(224.0) and s["latency_p99_us"] == pytest.approx(248.5)
+    assert s["jitter_p50_us"] == pytest.approx(1.0) and s["jitter_p99_us"] == pytest.approx(1.0)
+    assert stats.summary(1.0e-3)["latency_p50_us"] == pytest.approx(199.5)       # the 100 kept
 
 
 # -- lock-step: the controller watchdog runs on sim time -----------------------------------------
