@@ -49,8 +49,8 @@ def main() -> None:
     jobs = [(law, label, files, payload, args.duration) for payload in (0.0, 10.0) for law, label, files in ROWS]
     with multiprocessing.Pool(args.jobs) as pool:
         results = pool.map(run_row, jobs)
-    print(f"| controller | gains | payload kg | max abs e (deg) | RMS e (deg) | max abs u (V) | RMS u (V) | "
-          f"saturated % | chattering (V/step) |")
+    print("| controller | gains | payload kg | max abs e (deg) | RMS e (deg) | max abs u (V) | RMS u (V) | "
+          "saturated % | chattering (V/step) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for m in results:
         if m["finite"]:

@@ -236,7 +236,6 @@ def main(argv=None) -> int:
 
     measured = stamp_indices(reader, t[topics.MEASURED_JOINT_STATES], js_stamp)
     truth = stamp_indices(reader, t[topics.GROUND_TRUTH], array_stamp)
-    estimates = stamp_indices(reader, t[topics.JOINT_STATES], js_stamp)
     last_k = int(plant.get("last_stamp_ns", 0)) // PERIOD_NS
     def plant_topic(indices: list[int]) -> str:
         if not indices:

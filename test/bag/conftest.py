@@ -10,7 +10,6 @@ import os
 import sys
 from pathlib import Path
 
-import pytest
 
 def to_plain(value):
     """A ROS message (rclpy class or mcap_ros2 SimpleNamespace-like) as nested plain Python."""
