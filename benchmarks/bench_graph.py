@@ -54,7 +54,7 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from circhyd_ros.core.closed_loop import ExperimentConfig  # noqa: E402
-from circhyd_ros.core.params import TimingParameters  # noqa: E402
+from circhyd_ros.core.params import PlantNodeParameters, TimingParameters  # noqa: E402
 from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
 from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
 from circhyd_ros.ros.graph import run_graph  # noqa: E402
@@ -312,7 +312,8 @@ def lockstep_run_graph(kind: str, seconds: float) -> tuple[float, float]:
     return config.samples / wall, steady
 
 
-LOCKSTEP_FIGURES = (("default", "three nodes, /clock every 10 ms"), ("every", "three nodes, /clock every sample"),
+LOCKSTEP_FIGURES = (("default", f"three nodes, /clock every {PlantNodeParameters().clock_period * 1e3:g} ms"),
+                    ("every", "three nodes, /clock every sample"),
                     ("graph", "run_graph, set-up included"), ("steady", "run_graph, steady"))
 
 

@@ -25,8 +25,8 @@ def percentiles(values: Sequence[float] | np.ndarray, qs: Sequence[float]) -> li
     method does; NaN for no values.
 
     One ``numpy.partition`` at the ranks needed: the nodes' once-a-second reports call it between
-    two samples of the 1 kHz loop, where the many Python layers of ``numpy.percentile`` cost
-    more than the whole sample's work.
+    two samples of the 1 kHz loop, where every Python layer runs from a cold cache, and
+    ``numpy.percentile`` has many (and a slow first call).
     """
     x = np.asarray(values, dtype=float)
     n = x.size

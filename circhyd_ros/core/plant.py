@@ -58,7 +58,8 @@ def generalized_parameters(p: PlantParameters) -> GeneralizedParameters:
 class PlantState(NamedTuple):
     """Physical state at a sample instant (ground truth, never seen by the controller).
 
-    A NamedTuple, not a frozen dataclass: one is built per sample, in a quarter of the time."""
+    A NamedTuple, not a frozen dataclass: one is built per sample, and a frozen dataclass's
+    ``__init__`` sets each field through ``object.__setattr__``."""
 
     time: float
     angle: float
