@@ -20,7 +20,9 @@ name                           type                                rate    conte
 ``/diagnostics``               diagnostic_msgs/DiagnosticArray     1 Hz    every node: loop rate,
                                                                            missed deadlines, rejected
                                                                            inputs, watchdog state
-``/clock``                     rosgraph_msgs/Clock                 1 kHz   lock-step only
+``/clock``                     rosgraph_msgs/Clock                 100 Hz  lock-step only; every
+                                                                           plant_sim clock_period of
+                                                                           sim time (10 ms)
 ``controller/reset``           std_srvs/Trigger (service)          --      reset adaptation
 =============================  ==================================  ======  =========================
 
