@@ -6,6 +6,7 @@ A test checks that the committed file equals what this writes.
 """
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -18,11 +19,11 @@ or: run_experiment --params-file config/defaults.yaml"""
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m circhyd_ros.cli.write_defaults OUTPUT.yaml", file=sys.stderr)
-        return 2
-    Path(argv[0]).write_text(defaults_document(HEADER))
+    parser = argparse.ArgumentParser(prog="python -m circhyd_ros.cli.write_defaults",
+                                     description=__doc__.split("\n", 1)[0])
+    parser.add_argument("output", type=Path, help="the YAML file to write (config/defaults.yaml)")
+    args = parser.parse_args(argv)          # --help prints this; an option is never taken for a path
+    args.output.write_text(defaults_document(HEADER))
     return 0
 
 

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from circhyd_ros.cli.write_defaults import HEADER
+import pytest
+
+from circhyd_ros.cli.write_defaults import HEADER, main
 from circhyd_ros.core.config_files import defaults_document, load_groups
 from circhyd_ros.core.params import NODE_PARAMETER_GROUPS
 
@@ -20,3 +22,15 @@ def test_defaults_file_loads_back_to_the_code_defaults():
         loaded = load_groups([DEFAULTS], node)
         for prefix, cls in groups.items():
             assert loaded[prefix] == cls(), f"{node}/{prefix}"
+
+
+def test_write_defaults_takes_no_option_for_a_path(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_help:
+        main(["--help"])
+    assert exit_help.value.code == 0 and "output" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_none:
+        main([])
+    assert exit_none.value.code == 2
+    assert list(tmp_path.iterdir()) == []                # neither wrote a file
+    assert main([str(tmp_path / "d.yaml")]) == 0 and (tmp_path / "d.yaml").read_text().startswith("# Tuned")
