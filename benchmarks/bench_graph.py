@@ -7,7 +7,10 @@ For each executor (EventsExecutor, SingleThreadedExecutor):
   the middleware);
 * the timing floor: period jitter p99 of a 1 kHz loop with no work (``bench_wakeup.py``'s
   ``time.sleep`` loop and bare rclpy timer), measured next to the graph because it drifts;
-
+* the bare graph (``bench_wakeup.BareGraph``): the graph's three nodes, topics and QoS with no
+  work in them, in real time (the same figures as the real graph's) and in lock-step: what the
+  executor, DDS and three Python callbacks cost on this machine now, i.e. the issue's bare
+  prototype re-measured; the real graph's excess over it is the cost of its own code;
 * real time, one process, ``--seconds`` s: commands answered before the next tick, tick period
   jitter p50/p99, measurement->command latency p50/p99 (measured by the plant), lost messages,
   CPU of one core;
@@ -15,7 +18,7 @@ For each executor (EventsExecutor, SingleThreadedExecutor):
   the same executor kind): latency p99, in time, lost, CPU of the three;
 * lock-step, one process: simulated steps per second of the three nodes alone (with the plant's
   default ``clock_period`` and with ``/clock`` at every sample) and of ``run_graph`` (with its
-  recorder; over the whole call and steady).
+  recorder; over the whole call and steady), after the bare graph's.
 
 ``--realtime-priority N`` runs the real-time nodes with their ``realtime_priority`` parameter
 (SCHED_FIFO; needs the privilege, else each node warns and runs normally); ``--hogs N`` keeps N
@@ -41,6 +44,7 @@ import subprocess
 import sys
 import time
 import uuid
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -59,14 +63,15 @@ from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
 from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
 from circhyd_ros.ros.graph import run_graph  # noqa: E402
 from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
-from circhyd_ros.ros.runtime import (make_executor, normal_scheduling, spin_for, spin_forever,  # noqa: E402
-                                     spin_until)
+from circhyd_ros.ros.runtime import (make_executor, normal_scheduling, run_node, spin_for,  # noqa: E402
+                                     spin_until, use_realtime_priority)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_wakeup import bare_timer_jitter_us, busy_processes, sleep_loop_jitter_us  # noqa: E402
+from bench_wakeup import BareGraph, bare_graph, bare_timer_jitter_us, busy_processes, sleep_loop_jitter_us  # noqa: E402
 
 EXECUTOR_NAMES = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
 CHILDREN = {"filter": AngleFilter, "controller": ControllerNode}
+BARE_CHILDREN = {"bare_relay": "relay", "bare_answerer": "answerer"}
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -208,6 +213,32 @@ def timing_floor(kind: str, seconds: float) -> None:
           f"{timer_p99:.1f} us (bare rclpy timer)")
 
 
+def realtime_bare_graph(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
+    """The graph's shape with no work (bench_wakeup.BareGraph), one process, real time: what the
+    executor, DDS and three Python callbacks cost here now, for the real graph to be read against."""
+    with bare_graph(kind) as (graph, ex):
+        if graph is None:
+            print("  bare graph, one process: did not connect")
+            return {}
+        try:
+            use_realtime_priority(graph.nodes[0], priority)
+            wall, cpu = _timed_run(ex, graph.start, seconds)
+            graph.stop()
+            spin_for(ex, 0.1)
+        finally:
+            normal_scheduling()
+        figures = {**graph.figures(), "cpu": 100.0 * cpu / wall}
+    _print_bare("one process", len(graph.ticks), wall, figures)
+    return figures
+
+
+def _print_bare(where: str, ticks: int, wall: float, figures: dict[str, float]) -> None:
+    print(f"  bare graph, no work, {where}: {ticks} ticks in {wall:.1f} s: in time {figures['in_time']:.3f} %, "
+          f"jitter p50 / p99 {figures['jitter_p50']:.1f} / {figures['jitter_p99']:.1f} us, latency p50 / p99 "
+          f"{figures['latency_p50']:.1f} / {figures['latency_p99']:.1f} us, lost {figures['lost']:.0f}, "
+          f"CPU {figures['cpu']:.1f} % of one core")
+
+
 def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
     rt = _priority(priority)
     try:
@@ -216,10 +247,7 @@ def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[s
                 print("  real time, one process: graph did not connect")
                 return {}
             ex, plant, _, controller = graph
-            cpu0, t0 = _cpu_self(), time.monotonic()
-            plant.start()
-            spin_for(ex, seconds)
-            wall, cpu = time.monotonic() - t0, _cpu_self() - cpu0
+            wall, cpu = _timed_run(ex, plant.start, seconds)
             checks = controller.watchdog.checks
             _drain_and_stop(ex, plant)
             figures = _report("real time, one process", plant, wall, cpu, _commands_sent(controller), checks)
@@ -229,13 +257,71 @@ def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[s
         normal_scheduling()
 
 
+def _timed_run(ex, start: Callable[[], None], seconds: float,
+               children: Sequence[subprocess.Popen] = ()) -> tuple[float, float]:
+    """``start()`` the loop and spin ``ex`` for ``seconds``: the wall seconds and the CPU seconds
+    of this process and ``children`` meanwhile."""
+    def cpu() -> float:
+        return _cpu_self() + sum(_cpu_pid(c.pid) for c in children)
+    cpu0, t0 = cpu(), time.monotonic()
+    start()
+    spin_for(ex, seconds)
+    return time.monotonic() - t0, cpu() - cpu0
+
+
+def _kill(children: Sequence[subprocess.Popen]) -> None:
+    for child in children:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+
+
+def _spawn_children(names: Iterable[str], kind: str, namespace: str, priority: int) -> list[subprocess.Popen]:
+    """This script as child processes (``--child NAME``), one per name, in ``namespace``."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")])))
+    return [subprocess.Popen([sys.executable, __file__, "--child", name, "--executor", kind, "--namespace", namespace,
+                              "--realtime-priority", str(priority)],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            for name in names]
+
+
+def _stop_children(children: list[subprocess.Popen], ex) -> None:
+    """SIGINT each child, spinning ``ex`` meanwhile (their last messages still arrive); kill the
+    ones still running after 10 s."""
+    for child in children:
+        if child.poll() is None:
+            child.send_signal(signal.SIGINT)
+    spin_until(ex, lambda: all(c.poll() is not None for c in children), 10.0)
+    _kill(children)
+
+
+def realtime_bare_three_processes(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
+    """The bare graph (bench_wakeup.BareGraph) as three processes: the ticker here, relay and
+    answerer as child processes, as the real graph's three-process run."""
+    ns = _namespace()
+    children = _spawn_children(BARE_CHILDREN, kind, ns, priority)
+    try:
+        with bare_graph(kind, namespace=ns, parts=("ticker",), connect_timeout=30.0) as (graph, ex):
+            if graph is None:
+                print("  bare graph, three processes: did not connect")
+                return {}
+            use_realtime_priority(graph.nodes[0], priority)
+            spin_for(ex, 1.0)
+            wall, cpu = _timed_run(ex, graph.start, seconds, children)
+            graph.stop()
+            spin_for(ex, 0.2)
+            _stop_children(children, ex)
+            figures = {**graph.figures(), "cpu": 100.0 * cpu / wall}
+    finally:
+        normal_scheduling()
+        _kill(children)
+    _print_bare("three processes", len(graph.ticks), wall, figures)
+    return figures
+
+
 def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
     ns = _namespace()
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")])))
-    children = [subprocess.Popen([sys.executable, __file__, "--child", name, "--executor", kind, "--namespace", ns,
-                                  "--realtime-priority", str(priority)],
-                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-                for name in CHILDREN]
+    children = _spawn_children(CHILDREN, kind, ns, priority)
     ctx = Context()
     rclpy.init(context=ctx, args=[])
     ex = make_executor(kind, ctx)
@@ -249,18 +335,11 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> di
             print("  real time, three processes: graph did not connect")
             return {}
         spin_for(ex, 1.0)
-        cpu0 = _cpu_self() + sum(_cpu_pid(c.pid) for c in children)
-        t0 = time.monotonic()
-        plant.start()
-        spin_for(ex, seconds)
-        wall = time.monotonic() - t0
-        cpu = _cpu_self() + sum(_cpu_pid(c.pid) for c in children) - cpu0
+        wall, cpu = _timed_run(ex, plant.start, seconds, children)
         _drain_and_stop(ex, plant)
         # Stop the children while the plant still reads: the controller's last (watchdog) commands
         # arrive, and its count of commands sent is its last line.
-        for child in children:
-            child.send_signal(signal.SIGINT)
-        spin_until(ex, lambda: all(c.poll() is not None for c in children), 10.0)
+        _stop_children(children, ex)
         sent = None
         for line in children[list(CHILDREN).index("controller")].communicate(timeout=10)[0].splitlines():
             if line.startswith("commands sent "):
@@ -272,10 +351,7 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> di
             plant.destroy_node()
         ctx.try_shutdown()
         normal_scheduling()
-        for child in children:
-            if child.poll() is None:
-                child.kill()
-            child.wait()
+        _kill(children)
 
 
 def lockstep_three_nodes(kind: str, seconds: float, clock_period: float | None = None) -> float:
@@ -312,7 +388,19 @@ def lockstep_run_graph(kind: str, seconds: float) -> tuple[float, float]:
     return config.samples / wall, steady
 
 
-LOCKSTEP_FIGURES = (("default", f"three nodes, /clock every {PlantNodeParameters().clock_period * 1e3:g} ms"),
+def lockstep_bare_graph(kind: str, seconds: float) -> float:
+    """Steps per second of the graph's shape with no work (bench_wakeup.BareGraph) in lock-step."""
+    samples = int(round(seconds / TimingParameters().sample_period))
+    with bare_graph(kind, lockstep=True, samples=samples) as (graph, ex):
+        if graph is None:
+            return math.nan
+        t0 = time.monotonic()
+        graph.start()
+        spin_for(ex, 10.0 * seconds + 30.0, graph.done)
+        return graph.answered / (time.monotonic() - t0)
+
+
+LOCKSTEP_FIGURES = (("bare", "bare graph, no work"), ("default", f"three nodes, /clock every {PlantNodeParameters().clock_period * 1e3:g} ms"),
                     ("every", "three nodes, /clock every sample"),
                     ("graph", "run_graph, set-up included"), ("steady", "run_graph, steady"))
 
@@ -323,6 +411,7 @@ def lockstep(kind: str, seconds: float, repeat: int = 1) -> None:
     runs: dict[str, list[float]] = {key: [] for key, _ in LOCKSTEP_FIGURES}
     period = TimingParameters().sample_period
     for _ in range(max(repeat, 1)):
+        runs["bare"].append(lockstep_bare_graph(kind, seconds))
         runs["default"].append(lockstep_three_nodes(kind, seconds))
         runs["every"].append(lockstep_three_nodes(kind, seconds, clock_period=period))
         graph, steady = lockstep_run_graph(kind, seconds)
@@ -337,21 +426,25 @@ def lockstep(kind: str, seconds: float, repeat: int = 1) -> None:
 
 
 def child(name: str, kind: str, namespace: str, priority: int) -> int:
-    rclpy.init(args=[])
-    node = CHILDREN[name](namespace=namespace, parameter_overrides=_priority(priority))
-    ex = make_executor(kind)
-    ex.add_node(node)
-    try:
-        spin_forever(ex)
-    except KeyboardInterrupt:
-        pass
-    finally:
+    """One node of a three-process run in this process (``--child NAME``), until SIGINT.
+
+    Through the nodes' own ``run_node``: SIGINT shuts the context down and ends the spin without
+    raising into a callback half way, so the controller's count of commands sent, its last line,
+    is exact."""
+    def make():
+        if name in BARE_CHILDREN:
+            node = BareGraph(None, namespace, parts=(BARE_CHILDREN[name],)).nodes[0]
+            use_realtime_priority(node, priority)
+        else:
+            node = CHILDREN[name](namespace=namespace, parameter_overrides=_priority(priority))
+        node.executor_kind = kind          # the executor run_node spins it on
+        return node
+
+    def finish(node) -> None:
         if isinstance(node, ControllerNode):
             print(f"commands sent {_commands_sent(node)}", flush=True)
-        ex.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    return run_node(make, [], finish=finish)
 
 
 def main() -> int:
@@ -359,7 +452,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="real-time run length (default 60)")
     parser.add_argument("--lockstep-seconds", type=float, default=5.0, help="simulated lock-step seconds")
     parser.add_argument("--executors", default="events,single", help="comma-separated: events, single")
-    parser.add_argument("--skip", default="", help="comma-separated sections to skip: idle,floor,one,three,lockstep")
+    parser.add_argument("--skip", default="", help="comma-separated sections to skip: idle,floor,bare,one,three,lockstep")
     parser.add_argument("--realtime-priority", type=int, default=0,
                         help="SCHED_FIFO priority of the real-time nodes (their realtime_priority; default 0: off)")
     parser.add_argument("--hogs", type=int, default=0, help="busy processes running during the real-time sections")
@@ -367,7 +460,7 @@ def main() -> int:
                         help="run each section (real time, lock-step) this many times, alternating, and print the "
                              "median and range of each figure: this VM's timing drifts by tens of percent within "
                              "minutes")
-    parser.add_argument("--child", choices=sorted(CHILDREN), help=argparse.SUPPRESS)
+    parser.add_argument("--child", choices=sorted([*CHILDREN, *BARE_CHILDREN]), help=argparse.SUPPRESS)
     parser.add_argument("--executor", default="events", help=argparse.SUPPRESS)
     parser.add_argument("--namespace", default="/", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -385,15 +478,22 @@ def main() -> int:
             idle_graph(kind, 5.0)
         if "floor" not in skip:
             timing_floor(kind, 5.0)
-        runs: dict[str, list[dict[str, float]]] = {"one": [], "three": []}
+        runs: dict[str, list[dict[str, float]]] = {"bare": [], "one": [], "bare_three": [], "three": []}
         with busy_processes(args.hogs):
             for _ in range(max(args.repeat, 1)):
+                if "bare" not in skip and "one" not in skip:
+                    runs["bare"].append(realtime_bare_graph(kind, args.seconds, args.realtime_priority))
                 if "one" not in skip:
                     runs["one"].append(realtime_one_process(kind, args.seconds, args.realtime_priority))
                 if "three" not in skip:
+                    if "bare" not in skip:
+                        runs["bare_three"].append(realtime_bare_three_processes(kind, args.seconds,
+                                                                                args.realtime_priority))
                     runs["three"].append(realtime_three_processes(kind, args.seconds, args.realtime_priority))
             if args.repeat > 1:
-                for section, title in (("one", "real time, one process"), ("three", "real time, three processes")):
+                for section, title in (("bare", "bare graph, no work, one process"), ("one", "real time, one process"),
+                                       ("bare_three", "bare graph, no work, three processes"),
+                                       ("three", "real time, three processes")):
                     if runs[section]:
                         _print_spread(title, runs[section])
         if "lockstep" not in skip:

@@ -38,7 +38,10 @@ from rclpy.clock import Clock  # noqa: E402
 from rclpy.clock_type import ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
 
 from circhyd_ros.ros import interfaces as names  # noqa: E402
 from circhyd_ros.ros.runtime import make_executor, spin_for, spin_until  # noqa: E402
@@ -96,6 +99,119 @@ def bare_timer_jitter_us(ex, node: Node, seconds: float) -> np.ndarray:
     spin_for(ex, seconds)
     node.destroy_timer(timer)
     return _jitter_us(stamps)
+
+
+class BareGraph:
+    """The graph's shape with no work in it: what rclpy, DDS and three Python callbacks cost here.
+
+    Three nodes, the loop topics' QoS, serialized messages as the real nodes exchange them: a
+    ticker publishes a fixed JointState (the measurement), a relay passes its bytes on (the
+    filter), an answerer replies with a fixed Float64 (the controller), the ticker times the
+    answer. Real time: the ticker is a 1 kHz steady-clock timer; lock-step (``lockstep=True``):
+    each answer publishes the next measurement at once, ``samples`` times (:attr:`done`).
+    ``parts`` says which of the three live in this process (the others in other processes).
+    What the real graph costs beyond these figures is its own code.
+    """
+
+    PARTS = ("ticker", "relay", "answerer")
+
+    def __init__(self, context: Context | None, namespace: str, *, lockstep: bool = False, samples: int = 0,
+                 parts: tuple[str, ...] = PARTS):
+        unknown = set(parts) - set(self.PARTS)
+        if unknown:
+            raise ValueError(f"unknown part(s) {sorted(unknown)} (parts are {self.PARTS})")
+        kw = {"context": context, "namespace": namespace, "use_global_arguments": False}
+        self.nodes = [Node(f"bare_{part}", **kw) for part in parts]
+        qos = names.LOOP_QOS
+        self.lockstep, self.samples = lockstep, samples
+        self.ticks: list[int] = []          # monotonic instants of the ticks (real time)
+        self.latency_ns: list[int] = []     # measurement -> answer
+        self.sent = self.answered = self.in_time = 0
+        self._published_ns = 0
+        self.done = Future()
+        self._timer = None
+        self._pub = self._answers = None
+        for part, node in zip(parts, self.nodes):
+            if part == "ticker":
+                self._measurement = serialize_message(JointState(name=["hip_joint"], position=[0.0]))
+                self._pub = node.create_publisher(JointState, "bare_measured", qos)
+                self._answers = node.create_subscription(Float64, "bare_command", self._on_answer, qos, raw=True)
+            elif part == "relay":
+                estimate_pub = node.create_publisher(JointState, "bare_estimate", qos)
+                node.create_subscription(JointState, "bare_measured", estimate_pub.publish, qos, raw=True)
+            else:            # answerer
+                command, command_pub = serialize_message(Float64(data=0.0)), node.create_publisher(
+                    Float64, "bare_command", qos)
+                node.create_subscription(JointState, "bare_estimate", lambda _: command_pub.publish(command), qos,
+                                         raw=True)
+
+    def connected(self) -> bool:
+        """The ticker's measurement has a reader and its answer a writer."""
+        return self._pub.get_subscription_count() > 0 and self._answers.get_publisher_count() > 0
+
+    def start(self) -> None:
+        if not self.lockstep:
+            self._timer = self.nodes[0].create_timer(PAUSE_NS * 1e-9, self._on_tick,
+                                                     clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._publish()
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def _publish(self) -> None:
+        self.sent += 1
+        self._published_ns = time.monotonic_ns()
+        self._pub.publish(self._measurement)
+
+    def _on_tick(self) -> None:
+        self.ticks.append(time.monotonic_ns())
+        self._publish()
+
+    def _on_answer(self, _data: bytes) -> None:
+        now = time.monotonic_ns()
+        self.answered += 1
+        if self.answered == self.sent:        # answers come in order: this one is the latest measurement's
+            self.in_time += 1
+            self.latency_ns.append(now - self._published_ns)
+        if self.lockstep:
+            if self.sent < self.samples:
+                self._publish()
+            elif not self.done.done():
+                self.done.set_result(self.sent)
+
+    def figures(self) -> dict[str, float]:
+        """In time (% of measurements answered before the next), period jitter and latency
+        percentiles (us), lost answers."""
+        latency = np.asarray(self.latency_ns or [math.nan], dtype=float) * 1e-3
+        jitter = _jitter_us(self.ticks) if len(self.ticks) > 1 else np.array([math.nan])
+        return {"in_time": 100.0 * self.in_time / max(self.sent, 1),
+                "jitter_p50": float(np.percentile(jitter, 50)), "jitter_p99": float(np.percentile(jitter, 99)),
+                "latency_p50": float(np.percentile(latency, 50)), "latency_p99": float(np.percentile(latency, 99)),
+                "lost": float(self.sent - self.answered)}
+
+
+@contextlib.contextmanager
+def bare_graph(kind: str, *, lockstep: bool = False, samples: int = 0, namespace: str | None = None,
+               parts: tuple[str, ...] = BareGraph.PARTS, connect_timeout: float = 10.0):
+    """A connected :class:`BareGraph` (of ``parts``) on an executor of ``kind`` and a private
+    context (None if it does not connect within ``connect_timeout``), and the executor; torn down
+    on exit."""
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    ex = make_executor(kind, ctx)
+    graph = None
+    try:
+        graph = BareGraph(ctx, namespace or f"/bare_{os.getpid()}_{time.monotonic_ns()}", lockstep=lockstep,
+                          samples=samples, parts=parts)
+        for node in graph.nodes:
+            ex.add_node(node)
+        yield (graph, ex) if spin_until(ex, graph.connected, connect_timeout) else (None, ex)
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        for node in graph.nodes if graph is not None else ():
+            node.destroy_node()
+        ctx.try_shutdown()
 
 
 @contextlib.contextmanager

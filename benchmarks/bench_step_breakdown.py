@@ -1,0 +1,138 @@
+#!/usr/bin/env python3
+"""Where a lock-step sample's time goes in the three nodes: prints, never asserts.
+
+Runs the three nodes in one process in lock-step (``bench_graph.lockstep_three_nodes``) with
+their callbacks and the main pieces inside them timed (``time.perf_counter_ns`` around each
+call; the timing itself adds well under a microsecond per call), then prints wall microseconds
+per simulated sample for each piece, nested pieces indented under the callback that calls
+them, and what is left for the executor and DDS; before it, the same experiment in the pure core
+(``simulate``, the same samples and commands, no ROS), whose physics and law run with their code
+and data hot. Then the bare graph (the same three nodes'
+topics and QoS with no work, ``bench_wakeup.BareGraph``) for comparison: the difference is
+the nodes' own code.
+
+Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_step_breakdown.py [--seconds 5]``.
+Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST if unset; choose a ROS_DOMAIN_ID of your own.
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_graph  # noqa: E402  (puts the repository on sys.path)
+
+import rclpy.publisher  # noqa: E402
+import rclpy.timer  # noqa: E402
+
+from circhyd_ros.core.closed_loop import ExperimentConfig, simulate  # noqa: E402
+from circhyd_ros.core.controllers import Controller  # noqa: E402
+from circhyd_ros.core.plant import NonlinearPlant  # noqa: E402
+from circhyd_ros.core.sensor import AngleSensor  # noqa: E402
+from circhyd_ros.ros import cdr, controller_node, filter_node, health  # noqa: E402
+from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
+from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
+from circhyd_ros.ros.parameters import NodeParameters  # noqa: E402
+from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
+
+def _laws(cls: type = Controller) -> list[type]:
+    """Controller and all its subclasses (each class that defines ``update`` gets timed)."""
+    return [cls, *(sub for direct in cls.__subclasses__() for sub in _laws(direct))]
+
+
+PHYSICS = "plant physics, one sample (eqs 1-8)"
+LAW = "control law (eq 25 for afsmc)"
+#: The callbacks, each with pieces that run inside it: (owner, method, label, depth).
+CALLBACKS = (
+    (PlantSimulator, "_on_command", "plant_sim: valve_command callback", 0),
+    (NonlinearPlant, "step", PHYSICS, 1),
+    (PlantSimulator, "_publish_sample", "sensor read, encode, publish the next sample", 1),
+    (AngleFilter, "_on_measurement", "angle_filter: measured_joint_states callback", 0),
+    (ControllerNode, "_on_state", "controller: joint_states callback", 0),
+    *((cls, "update", LAW, 1) for cls in _laws() if "update" in vars(cls)),
+    (ControllerNode, "_publish_command", "encode, publish valve_command", 1),
+)
+#: Pieces summed over all three callbacks.
+ACROSS = (
+    (rclpy.publisher.Publisher, "publish", "rclpy publish (3 per sample)", 0),
+    (cdr.JointStateCodec, "unpack", "JointState decode (filter, controller)", 0),
+    (cdr.JointStateCodec, "pack", "JointState encode (plant, filter)", 0),
+    (health.NodeHealth, "begin", "NodeHealth begin + end (3 nodes)", 0),
+    (health.NodeHealth, "end", "NodeHealth begin + end (3 nodes)", 0),
+    (controller_node, "accept_joint_state", "accept_joint_state: input checks (filter, controller)", 0),
+    (filter_node, "accept_joint_state", "accept_joint_state: input checks (filter, controller)", 0),
+    (NodeParameters, "take_changes", "NodeParameters.take_changes (3 nodes)", 0),
+    (rclpy.timer.Timer, "reset", "controller watchdog: Timer.reset", 0),
+    (health.Watchdog, "feed", "Watchdog.feed (plant, controller)", 0),
+    (PlantSimulator, "_valid_command", "plant: command validation", 0),
+    (AngleSensor, "read", "plant: sensor model", 0),
+)
+TIMED = CALLBACKS + ACROSS
+
+
+def _timed(function, label: str, totals: Counter):
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter_ns()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            totals[label] += time.perf_counter_ns() - start
+    return wrapper
+
+
+def instrument(totals: Counter) -> None:
+    """Wrap every method of :data:`TIMED` (before the nodes are built: they bind their callbacks)."""
+    for owner, name, label, _ in TIMED:
+        setattr(owner, name, _timed(getattr(owner, name), label, totals))
+
+
+def core_run_us(seconds: float, totals: Counter) -> dict[str, float]:
+    """us per sample of the timed pieces in the same experiment run by the pure core (no ROS):
+    the same samples, commands and physics as the lock-step graph (which reproduces it)."""
+    totals.clear()
+    simulate(ExperimentConfig(duration=seconds))
+    samples = int(round(seconds / bench_graph.TimingParameters().sample_period))
+    return {label: totals[label] * 1e-3 / samples for label in (PHYSICS, LAW)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
+    parser.add_argument("--repeat", type=int, default=2, help="runs (the first warms up; the last is printed)")
+    args = parser.parse_args()
+    totals: Counter = Counter()
+    instrument(totals)
+    core = core_run_us(args.seconds, totals)
+    for _ in range(max(args.repeat, 1)):
+        totals.clear()
+        steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)
+    samples = int(round(args.seconds / bench_graph.TimingParameters().sample_period))
+    per_sample = 1e6 / steps_per_s
+    print(f"bench_step_breakdown: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; lock-step, three "
+          f"nodes, one process, {args.seconds:g} simulated s: {steps_per_s:.0f} steps/s = {per_sample:.1f} us per "
+          f"sample; us per sample:")
+    callbacks = 0.0
+    for title, group in (("the callbacks, inclusive", CALLBACKS), ("across the three callbacks", ACROSS)):
+        print(f"  {title}:")
+        for label in dict.fromkeys(entry[2] for entry in group):
+            depth = next(d for *_, lbl, d in group if lbl == label)
+            us = totals[label] * 1e-3 / samples
+            callbacks += us if group is CALLBACKS and depth == 0 else 0.0
+            print(f"    {'  ' * depth}{label:{56 - 2 * depth}s} {us:7.1f}")
+    print(f"  executor, DDS and the rest (per sample minus the callbacks): {per_sample - callbacks:.1f}")
+    print(f"  the same experiment in the pure core (no ROS): physics {core[PHYSICS]:.1f}, control law "
+          f"{core[LAW]:.1f} us per sample")
+    bare = bench_graph.lockstep_bare_graph("events", args.seconds)
+    print(f"  bare graph (no work, same topics): {bare:.0f} steps/s = {1e6 / bare:.1f} us per sample")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
