@@ -59,6 +59,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from circhyd_ros.core.closed_loop import ExperimentConfig  # noqa: E402
 from circhyd_ros.core.params import PlantNodeParameters, TimingParameters  # noqa: E402
+from circhyd_ros.ros import interfaces as names  # noqa: E402
 from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
 from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
 from circhyd_ros.ros.graph import run_graph  # noqa: E402
@@ -67,7 +68,7 @@ from circhyd_ros.ros.runtime import (make_executor, normal_scheduling, run_node,
                                      spin_until, use_realtime_priority)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_wakeup import BareGraph, bare_graph, bare_timer_jitter_us, busy_processes, sleep_loop_jitter_us  # noqa: E402
+from bench_wakeup import BareGraph, answer_figures, bare_graph, bare_timer_jitter_us, busy_processes, sleep_loop_jitter_us  # noqa: E402
 
 EXECUTOR_NAMES = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
 CHILDREN = {"filter": AngleFilter, "controller": ControllerNode}
@@ -99,32 +100,67 @@ def _commands_sent(controller: ControllerNode) -> int:
     return controller.updates + controller.health.events["null_commands"]
 
 
+class TimedPlant(PlantSimulator):
+    """plant_sim that also keeps the instant of every sample's publication and of every command's
+    arrival, for :func:`bench_wakeup.answer_figures` (the bare graph keeps the same); otherwise the
+    same node."""
+
+    def __init__(self, **kwargs):
+        self.published_ns: list[int] = []
+        self.arrived_ns: list[int] = []
+        super().__init__(**kwargs)
+
+    def _publish_sample(self) -> None:
+        before = self.stats.samples
+        super()._publish_sample()
+        if self.stats.samples != before:
+            self.published_ns.append(self._published_ns)
+
+    def _on_command(self, data: bytes) -> None:
+        if self.started:
+            self.arrived_ns.append(time.monotonic_ns())
+        super()._on_command(data)
+
+
 #: The figures of a real-time run, as (key, label, unit, format) in the order printed.
-FIGURES = (("in_time", "commands before the next tick", "%", "{:.3f}"),
+FIGURES = (("in_time", "in time, n-th answer to n-th sample", "%", "{:.3f}"),
+           ("plant_in_time", "in time, as the plant counts", "%", "{:.3f}"),
            ("jitter_p50", "period jitter p50", "us", "{:.1f}"), ("jitter_p99", "period jitter p99", "us", "{:.1f}"),
-           ("latency_p50", "sensor->command latency p50", "us", "{:.1f}"),
-           ("latency_p99", "sensor->command latency p99", "us", "{:.1f}"),
-           ("lost", "lost valve commands", "", "{:.0f}"), ("cpu", "CPU of one core", "%", "{:.1f}"))
+           ("latency_p50", "latency p50, n-th to n-th", "us", "{:.1f}"),
+           ("latency_p99", "latency p99, n-th to n-th", "us", "{:.1f}"),
+           ("plant_latency_p99", "latency p99, as the plant counts", "us", "{:.1f}"),
+           ("unanswered", "samples without an answer", "", "{:.0f}"),
+           ("extra", "commands beyond one per sample", "", "{:.0f}"),
+           ("lost", "valve commands lost", "", "{:.0f}"), ("cpu", "CPU of one core", "%", "{:.1f}"))
 
 
-def _report(title: str, plant: PlantSimulator, wall: float, cpu: float, sent: int | None,
+def _print_run(title: str, ticks: int, wall: float, figures: dict[str, float], notes: dict[str, str]) -> None:
+    """One run's :data:`FIGURES` (those it has), with ``notes`` after the figure of that key."""
+    print(f"  {title}: {ticks} ticks in {wall:.1f} s")
+    for key, label, unit, fmt in FIGURES:
+        if key in figures:
+            value = "n/a" if math.isnan(figures[key]) else fmt.format(figures[key])
+            note = f"   ({notes[key]})" if key in notes else ""
+            print(f"    {label:36s} {value:>9s} {unit}{note}")
+
+
+def _report(title: str, plant: TimedPlant, wall: float, cpu: float, sent: int | None,
             watchdog_checks: int | None = None) -> dict[str, float]:
     """Print one run; its figures (:data:`FIGURES`). ``sent``: valve commands the controller
     published (None: unknown); ``watchdog_checks``: the controller's estimate-watchdog checks."""
     s = plant.stats.summary(plant.sample_period)
     received = int(s["answers"] + s["extra"])      # a late answer counts as extra: not lost
-    lost = "unknown" if sent is None else f"{sent - received:d}"
-    print(f"  {title}: {s['samples']:.0f} ticks in {wall:.1f} s")
-    print(f"    commands before the next tick  {100.0 * s['in_time_fraction']:8.3f} %   (late {s['late']:.0f})")
-    print(f"    period jitter p50 / p99         {s['jitter_p50_us']:8.1f} / {s['jitter_p99_us']:.1f} us")
-    print(f"    sensor->command latency p50/p99 {s['latency_p50_us']:8.1f} / {s['latency_p99_us']:.1f} us")
-    print(f"    lost valve commands             {lost:>8s}   (sent {sent}, received {received})")
-    print(f"    CPU                             {100.0 * cpu / wall:8.1f} % of one core")
+    figures = {**answer_figures(plant.published_ns, plant.arrived_ns), "jitter_p50": s["jitter_p50_us"],
+               "jitter_p99": s["jitter_p99_us"], "lost": math.nan if sent is None else float(sent - received),
+               "cpu": 100.0 * cpu / wall}
+    notes = {"plant_in_time": f"the plant's own count: late {s['late']:.0f}, {100.0 * s['in_time_fraction']:.3f} %",
+             "lost": f"sent {sent}, received {received}"}
+    if figures["extra"] or figures["unanswered"]:
+        notes["extra"] = "not one answer per sample (the controller's watchdog nulls a stall): no n-th to n-th figures"
+    _print_run(title, int(s["samples"]), wall, figures, notes)
     if watchdog_checks is not None:
-        print(f"    controller watchdog checks      {watchdog_checks:8d}   (the timer sleeps while estimates flow)")
-    return {"in_time": 100.0 * s["in_time_fraction"], "jitter_p50": s["jitter_p50_us"],
-            "jitter_p99": s["jitter_p99_us"], "latency_p50": s["latency_p50_us"], "latency_p99": s["latency_p99_us"],
-            "lost": math.nan if sent is None else float(sent - received), "cpu": 100.0 * cpu / wall}
+        print(f"    controller watchdog checks           {watchdog_checks:9d}   (the timer sleeps while estimates flow)")
+    return figures
 
 
 def _print_reports(nodes) -> None:
@@ -154,7 +190,8 @@ def _priority(priority: int) -> list[Parameter]:
 
 
 @contextlib.contextmanager
-def _one_process_graph(kind: str, plant_params: list[Parameter], node_params: list[Parameter], **plant_kwargs):
+def _one_process_graph(kind: str, plant_params: list[Parameter], node_params: list[Parameter],
+                       plant_class: type[PlantSimulator] = PlantSimulator, **plant_kwargs):
     """plant_sim, angle_filter and controller on one executor of a private context, connected
     (None instead if they do not connect within 10 s); torn down on exit."""
     ctx = Context()
@@ -163,7 +200,7 @@ def _one_process_graph(kind: str, plant_params: list[Parameter], node_params: li
     ex = make_executor(kind, ctx)
     nodes = []
     try:
-        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, parameter_overrides=plant_params,
+        plant = plant_class(context=ctx, namespace=ns, autostart=False, parameter_overrides=plant_params,
                                **plant_kwargs)
         nodes = [plant, AngleFilter(context=ctx, namespace=ns, parameter_overrides=node_params),
                  ControllerNode(context=ctx, namespace=ns, parameter_overrides=node_params)]
@@ -193,19 +230,22 @@ def idle_graph(kind: str, seconds: float) -> None:
               f"over {wall:.1f} s")
 
 
-def timing_floor(kind: str, seconds: float) -> None:
+def timing_floor(kind: str, seconds: float, priority: int = 0) -> None:
     """Period jitter of a 1 kHz loop with no work, measured now: a ``time.sleep`` loop and a bare
     rclpy steady timer on this executor (bench_wakeup.py's floor), for the plant's tick to be read
-    against. This VM's floor drifts within minutes, so it is measured next to the graph."""
-    sleep_p99 = float(np.percentile(sleep_loop_jitter_us(seconds), 99))
+    against. This VM's floor drifts within minutes, so it is measured next to the graph, under the
+    same load (``--hogs``) and scheduling (``--realtime-priority``) as the real-time runs."""
     ctx = Context()
     rclpy.init(context=ctx, args=[])
     ex = make_executor(kind, ctx)
     node = rclpy.create_node("bench_floor", context=ctx, namespace=_namespace())
     try:
+        use_realtime_priority(node, priority)
+        sleep_p99 = float(np.percentile(sleep_loop_jitter_us(seconds), 99))
         ex.add_node(node)
         timer_p99 = float(np.percentile(bare_timer_jitter_us(ex, node, seconds), 99))
     finally:
+        normal_scheduling()
         ex.shutdown(timeout_sec=1.0)
         node.destroy_node()
         ctx.try_shutdown()
@@ -233,16 +273,13 @@ def realtime_bare_graph(kind: str, seconds: float, priority: int = 0) -> dict[st
 
 
 def _print_bare(where: str, ticks: int, wall: float, figures: dict[str, float]) -> None:
-    print(f"  bare graph, no work, {where}: {ticks} ticks in {wall:.1f} s: in time {figures['in_time']:.3f} %, "
-          f"jitter p50 / p99 {figures['jitter_p50']:.1f} / {figures['jitter_p99']:.1f} us, latency p50 / p99 "
-          f"{figures['latency_p50']:.1f} / {figures['latency_p99']:.1f} us, lost {figures['lost']:.0f}, "
-          f"CPU {figures['cpu']:.1f} % of one core")
+    _print_run(f"bare graph, no work, {where}", ticks, wall, figures, {"unanswered": "lost on any hop"})
 
 
 def realtime_one_process(kind: str, seconds: float, priority: int = 0) -> dict[str, float]:
     rt = _priority(priority)
     try:
-        with _one_process_graph(kind, rt, rt, stats_window=_window(seconds)) as graph:
+        with _one_process_graph(kind, rt, rt, plant_class=TimedPlant, stats_window=_window(seconds)) as graph:
             if graph is None:
                 print("  real time, one process: graph did not connect")
                 return {}
@@ -327,11 +364,14 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> di
     ex = make_executor(kind, ctx)
     plant = None
     try:
-        plant = PlantSimulator(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds),
+        plant = TimedPlant(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds),
                                parameter_overrides=_priority(priority))
         ex.add_node(plant)
-        # Connected, and the controller answers: wait for the children to be up.
-        if not spin_until(ex, plant.connected, 30.0):
+        # Connected, filter to controller too (as the plant sees the graph): wait for the children.
+        def connected() -> bool:
+            return (plant.connected() and plant.count_publishers(names.JOINT_STATES) > 0
+                    and plant.count_subscribers(names.JOINT_STATES) > 0)
+        if not spin_until(ex, connected, 30.0):
             print("  real time, three processes: graph did not connect")
             return {}
         spin_for(ex, 1.0)
@@ -476,10 +516,10 @@ def main() -> int:
         print(f"{EXECUTOR_NAMES.get(kind, kind)}:")
         if "idle" not in skip:
             idle_graph(kind, 5.0)
-        if "floor" not in skip:
-            timing_floor(kind, 5.0)
         runs: dict[str, list[dict[str, float]]] = {"bare": [], "one": [], "bare_three": [], "three": []}
         with busy_processes(args.hogs):
+            if "floor" not in skip:
+                timing_floor(kind, 5.0, args.realtime_priority)
             for _ in range(max(args.repeat, 1)):
                 if "bare" not in skip and "one" not in skip:
                     runs["bare"].append(realtime_bare_graph(kind, args.seconds, args.realtime_priority))

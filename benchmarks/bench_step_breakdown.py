@@ -1,15 +1,17 @@
 #!/usr/bin/env python3
 """Where a lock-step sample's time goes in the three nodes: prints, never asserts.
 
-Runs the three nodes in one process in lock-step (``bench_graph.lockstep_three_nodes``) with
-their callbacks and the main pieces inside them timed (``time.perf_counter_ns`` around each
-call; the timing itself adds well under a microsecond per call), then prints wall microseconds
-per simulated sample for each piece, nested pieces indented under the callback that calls
-them, and what is left for the executor and DDS; before it, the same experiment in the pure core
-(``simulate``, the same samples and commands, no ROS), whose physics and law run with their code
-and data hot. Then the bare graph (the same three nodes'
-topics and QoS with no work, ``bench_wakeup.BareGraph``) for comparison: the difference is
-the nodes' own code.
+Runs the three nodes in one process in lock-step (``bench_graph.lockstep_three_nodes``): once
+as they are, for the steps per second, then with their callbacks and the main pieces inside
+them timed (``time.perf_counter_ns`` around each call, only while the plant runs). Prints wall
+microseconds per simulated sample for each piece, nested pieces indented under the callback
+that calls them, and what is left of the uninstrumented sample for the executor's dispatch and
+delivery. The timing's own cost is measured first (a timed empty function) and taken off: the
+part booked inside each timed call, and for a callback the whole cost of the timed calls
+nested in it. Before the graph, the same experiment in the pure core (``simulate``, the same
+samples and commands, no ROS) gives the physics and the law with their code and data hot;
+after it, the bare graph (the same three nodes' topics and QoS with no work,
+``bench_wakeup.BareGraph``), untimed.
 
 Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_step_breakdown.py [--seconds 5]``.
 Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST if unset; choose a ROS_DOMAIN_ID of your own.
@@ -60,7 +62,7 @@ CALLBACKS = (
 )
 #: Pieces summed over all three callbacks.
 ACROSS = (
-    (rclpy.publisher.Publisher, "publish", "rclpy publish (3 per sample)", 0),
+    (rclpy.publisher.Publisher, "publish", "rclpy publish", 0),
     (cdr.JointStateCodec, "unpack", "JointState decode (filter, controller)", 0),
     (cdr.JointStateCodec, "pack", "JointState encode (plant, filter)", 0),
     (health.NodeHealth, "begin", "NodeHealth begin + end (3 nodes)", 0),
@@ -76,61 +78,139 @@ ACROSS = (
 TIMED = CALLBACKS + ACROSS
 
 
-def _timed(function, label: str, totals: Counter):
-    @functools.wraps(function)
-    def wrapper(*args, **kwargs):
+class Timing:
+    """Totals (ns) and calls per label of the timed methods, counted while :attr:`on`; each timed
+    call also counts into :attr:`nested` of the depth-0 callbacks it runs inside."""
+
+    def __init__(self) -> None:
+        self.totals: Counter = Counter()
+        self.calls: Counter = Counter()
+        self.nested: Counter = Counter()
+        self.on = False
+        self._timed_calls = 0
+        self.booked_ns = self.full_ns = 0.0       # calibration: see :meth:`calibrate`
+
+    def clear(self) -> None:
+        self.totals.clear()
+        self.calls.clear()
+        self.nested.clear()
+
+    def wrap(self, function, label: str, callback: bool):
+        def wrapper(*args, **kwargs):
+            if not self.on:
+                return function(*args, **kwargs)
+            self._timed_calls += 1
+            before = self._timed_calls
+            start = time.perf_counter_ns()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.totals[label] += time.perf_counter_ns() - start
+                self.calls[label] += 1
+                if callback:
+                    self.nested[label] += self._timed_calls - before
+        return functools.wraps(function)(wrapper)
+
+    def calibrate(self, n: int = 200_000) -> None:
+        """The timing's cost per call: booked inside the timed span, and whole (call included)."""
+        def empty():
+            return None
+        timed = self.wrap(empty, "(calibration)", False)
+        self.on = True
         start = time.perf_counter_ns()
-        try:
-            return function(*args, **kwargs)
-        finally:
-            totals[label] += time.perf_counter_ns() - start
-    return wrapper
+        for _ in range(n):
+            timed()
+        whole = time.perf_counter_ns() - start
+        start = time.perf_counter_ns()
+        for _ in range(n):
+            empty()
+        plain = time.perf_counter_ns() - start
+        self.on = False
+        self.booked_ns = self.totals.pop("(calibration)") / n
+        self.calls.pop("(calibration)")
+        self.full_ns = (whole - plain) / n
+
+    def us_per_sample(self, label: str, samples: int) -> float:
+        """A label's time per sample less the timing's own cost."""
+        ns = self.totals[label] - self.calls[label] * self.booked_ns - self.nested[label] * self.full_ns
+        return ns * 1e-3 / samples
 
 
-def instrument(totals: Counter) -> None:
-    """Wrap every method of :data:`TIMED` (before the nodes are built: they bind their callbacks)."""
-    for owner, name, label, _ in TIMED:
-        setattr(owner, name, _timed(getattr(owner, name), label, totals))
+def instrument(timing: Timing) -> list[tuple[object, str, object]]:
+    """Wrap every method of :data:`TIMED` (before the nodes are built: they bind their callbacks),
+    and the plant's start and finish to switch the timing on and off; the originals, to restore."""
+    originals = []
+    for owner, name, label, depth in TIMED:
+        function = getattr(owner, name)
+        originals.append((owner, name, function))
+        setattr(owner, name, timing.wrap(function, label, callback=(owner, name, label, depth) in CALLBACKS
+                                         and depth == 0))
+    start, finish = PlantSimulator.start, PlantSimulator._finish
+    originals += [(PlantSimulator, "start", start), (PlantSimulator, "_finish", finish)]
+
+    def timed_start(self):
+        start(self)
+        timing.on = True
+
+    def timed_finish(self):
+        timing.on = False
+        finish(self)
+    PlantSimulator.start, PlantSimulator._finish = timed_start, timed_finish
+    return originals
 
 
-def core_run_us(seconds: float, totals: Counter) -> dict[str, float]:
-    """us per sample of the timed pieces in the same experiment run by the pure core (no ROS):
-    the same samples, commands and physics as the lock-step graph (which reproduces it)."""
-    totals.clear()
+def restore(originals) -> None:
+    for owner, name, function in originals:
+        setattr(owner, name, function)
+
+
+def core_run_us(seconds: float, timing: Timing) -> dict[str, float]:
+    """us per sample of the timed physics and law in the same experiment run by the pure core (no
+    ROS): the same samples, commands and physics as the lock-step graph (which reproduces it)."""
+    timing.clear()
+    timing.on = True
     simulate(ExperimentConfig(duration=seconds))
+    timing.on = False
     samples = int(round(seconds / bench_graph.TimingParameters().sample_period))
-    return {label: totals[label] * 1e-3 / samples for label in (PHYSICS, LAW)}
+    return {label: timing.us_per_sample(label, samples) for label in (PHYSICS, LAW)}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
-    parser.add_argument("--repeat", type=int, default=2, help="runs (the first warms up; the last is printed)")
+    parser.add_argument("--repeat", type=int, default=2, help="timed runs (the first warms up; the last is printed)")
     args = parser.parse_args()
-    totals: Counter = Counter()
-    instrument(totals)
-    core = core_run_us(args.seconds, totals)
-    for _ in range(max(args.repeat, 1)):
-        totals.clear()
-        steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)
     samples = int(round(args.seconds / bench_graph.TimingParameters().sample_period))
+    steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)       # untimed
+    timing = Timing()
+    timing.calibrate()
+    originals = instrument(timing)
+    try:
+        core = core_run_us(args.seconds, timing)
+        for _ in range(max(args.repeat, 1)):
+            timing.clear()
+            timed_steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)
+    finally:
+        restore(originals)
     per_sample = 1e6 / steps_per_s
     print(f"bench_step_breakdown: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; lock-step, three "
           f"nodes, one process, {args.seconds:g} simulated s: {steps_per_s:.0f} steps/s = {per_sample:.1f} us per "
-          f"sample; us per sample:")
+          f"sample untimed ({timed_steps_per_s:.0f} timed; timing's cost per call {timing.booked_ns * 1e-3:.2f} us "
+          f"inside the span, {timing.full_ns * 1e-3:.2f} us whole, both taken off); us per sample:")
     callbacks = 0.0
     for title, group in (("the callbacks, inclusive", CALLBACKS), ("across the three callbacks", ACROSS)):
         print(f"  {title}:")
         for label in dict.fromkeys(entry[2] for entry in group):
             depth = next(d for *_, lbl, d in group if lbl == label)
-            us = totals[label] * 1e-3 / samples
+            us = timing.us_per_sample(label, samples)
             callbacks += us if group is CALLBACKS and depth == 0 else 0.0
-            print(f"    {'  ' * depth}{label:{56 - 2 * depth}s} {us:7.1f}")
-    print(f"  executor, DDS and the rest (per sample minus the callbacks): {per_sample - callbacks:.1f}")
+            calls = timing.calls[label] / samples
+            print(f"    {'  ' * depth}{label:{56 - 2 * depth}s} {us:7.1f}   ({calls:.2f} calls per sample)")
+    print(f"  dispatch and delivery: the untimed sample less the three callbacks: {per_sample - callbacks:.1f}")
     print(f"  the same experiment in the pure core (no ROS): physics {core[PHYSICS]:.1f}, control law "
           f"{core[LAW]:.1f} us per sample")
     bare = bench_graph.lockstep_bare_graph("events", args.seconds)
-    print(f"  bare graph (no work, same topics): {bare:.0f} steps/s = {1e6 / bare:.1f} us per sample")
+    print(f"  bare graph (no work, same topics, untimed): {bare:.0f} steps/s = {1e6 / bare:.1f} us per sample")
     return 0
 
 

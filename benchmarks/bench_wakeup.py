@@ -11,7 +11,8 @@ Then the timing floor of a 1 kHz loop here, with no work at all: the period jitt
 ``time.sleep`` loop to absolute deadlines, and of a bare rclpy steady-clock timer on an
 EventsExecutor (what the plant's tick is, minus the plant). No node can tick more evenly than
 these. ``--hogs N`` runs N busy processes meanwhile (a loaded machine), ``--realtime-priority P``
-runs the floor loops on SCHED_FIFO at P (what a node's ``realtime_priority`` does).
+runs the floor loops' thread on SCHED_FIFO at P (a node's ``realtime_priority`` sets every
+thread of its process).
 
 Run: ``AMENT_PREFIX_PATH=$VIRTUAL_ENV python benchmarks/bench_wakeup.py``.  Sets
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST if unset; choose a ROS_DOMAIN_ID of your own.
@@ -25,6 +26,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -79,6 +81,51 @@ def _jitter_us(stamps_ns: list[int]) -> np.ndarray:
     return np.abs(np.diff(np.asarray(stamps_ns, dtype=float)) * 1e-3 - PAUSE_NS * 1e-3)
 
 
+#: Answers arriving later than this after the last sample are not the loop's (a controller's
+#: watchdog publishes null commands once the samples stop, 5 ms after the last one by default).
+ANSWER_CUTOFF_NS = 3_000_000
+
+
+def answer_figures(published_ns: Sequence[int], arrived_ns: Sequence[int]) -> dict[str, float]:
+    """In time and latency of a loop, from the instants (monotonic ns) its samples went out and
+    its answers came in, counted two ways (the last sample, with no next one, is left out):
+
+    * as the plant counts them (``plant_in_time``, ``plant_latency_p50/p99``): the first answer
+      after a sample's publication and before the next one's is that sample's; a sample with none
+      is late. A late answer thus counts for the sample it falls after, with the latency from that
+      one: neither figure sees a delay beyond one period.
+    * order-matched (``in_time``, ``latency_p50/p99``): the n-th answer answers the n-th sample,
+      as it does when every sample is answered once; in time if it arrived before sample n+1
+      went out, and the latency of every answer, late ones included. With as many answers as
+      samples only: else ``unanswered`` (fewer) or ``extra`` (more: a controller's watchdog
+      nulls after a stall) says by how many, and these figures are NaN.
+
+    Percentiles in us, fractions in %; answers more than :data:`ANSWER_CUTOFF_NS` after the last
+    sample are ignored.
+    """
+    p = np.asarray(published_ns, dtype=np.int64)
+    a = np.sort(np.asarray(arrived_ns, dtype=np.int64))
+    nan = math.nan
+    out = dict.fromkeys(("in_time", "latency_p50", "latency_p99", "plant_in_time", "plant_latency_p50",
+                         "plant_latency_p99"), nan)
+    if len(p) < 2:
+        return {**out, "unanswered": float(len(p)), "extra": 0.0}
+    a = a[a <= p[-1] + ANSWER_CUTOFF_NS]
+    n = len(p) - 1
+    first = np.searchsorted(a, p[:-1], side="left")          # first answer at or after each sample
+    answered = first < len(a)
+    latency = np.where(answered, a[np.minimum(first, len(a) - 1)] - p[:-1], 0) if len(a) else np.zeros(n, np.int64)
+    window = answered & (latency < p[1:] - p[:-1])
+    out["plant_in_time"] = 100.0 * window.sum() / n
+    if window.any():
+        out["plant_latency_p50"], out["plant_latency_p99"] = np.percentile(latency[window], (50, 99)) * 1e-3
+    if len(a) == len(p):
+        matched = a[:n] - p[:n]
+        out["in_time"] = 100.0 * float(np.count_nonzero(a[:n] < p[1:])) / n
+        out["latency_p50"], out["latency_p99"] = np.percentile(matched, (50, 99)) * 1e-3
+    return {**out, "unanswered": float(max(len(p) - len(a), 0)), "extra": float(max(len(a) - len(p), 0))}
+
+
 def sleep_loop_jitter_us(seconds: float) -> np.ndarray:
     """Period jitter (us) of a plain ``time.sleep`` loop to absolute 1 ms deadlines."""
     stamps, deadline = [], time.monotonic_ns()
@@ -125,9 +172,8 @@ class BareGraph:
         qos = names.LOOP_QOS
         self.lockstep, self.samples = lockstep, samples
         self.ticks: list[int] = []          # monotonic instants of the ticks (real time)
-        self.latency_ns: list[int] = []     # measurement -> answer
-        self.sent = self.answered = self.in_time = 0
-        self._published_ns = 0
+        self.published_ns: list[int] = []   # ... of each measurement's publication
+        self.arrived_ns: list[int] = []     # ... of each answer's arrival
         self.done = Future()
         self._timer = None
         self._pub = self._answers = None
@@ -146,8 +192,11 @@ class BareGraph:
                                          raw=True)
 
     def connected(self) -> bool:
-        """The ticker's measurement has a reader and its answer a writer."""
-        return self._pub.get_subscription_count() > 0 and self._answers.get_publisher_count() > 0
+        """The ticker's measurement has a reader and its answer a writer, and the relay's topic
+        both (as the ticker's node sees the graph: the relay and answerer may be elsewhere)."""
+        ticker = self.nodes[0]
+        return (self._pub.get_subscription_count() > 0 and self._answers.get_publisher_count() > 0
+                and ticker.count_publishers("bare_estimate") > 0 and ticker.count_subscribers("bare_estimate") > 0)
 
     def start(self) -> None:
         if not self.lockstep:
@@ -159,9 +208,16 @@ class BareGraph:
         if self._timer is not None:
             self._timer.cancel()
 
+    @property
+    def sent(self) -> int:
+        return len(self.published_ns)
+
+    @property
+    def answered(self) -> int:
+        return len(self.arrived_ns)
+
     def _publish(self) -> None:
-        self.sent += 1
-        self._published_ns = time.monotonic_ns()
+        self.published_ns.append(time.monotonic_ns())
         self._pub.publish(self._measurement)
 
     def _on_tick(self) -> None:
@@ -169,11 +225,7 @@ class BareGraph:
         self._publish()
 
     def _on_answer(self, _data: bytes) -> None:
-        now = time.monotonic_ns()
-        self.answered += 1
-        if self.answered == self.sent:        # answers come in order: this one is the latest measurement's
-            self.in_time += 1
-            self.latency_ns.append(now - self._published_ns)
+        self.arrived_ns.append(time.monotonic_ns())
         if self.lockstep:
             if self.sent < self.samples:
                 self._publish()
@@ -181,14 +233,11 @@ class BareGraph:
                 self.done.set_result(self.sent)
 
     def figures(self) -> dict[str, float]:
-        """In time (% of measurements answered before the next), period jitter and latency
-        percentiles (us), lost answers."""
-        latency = np.asarray(self.latency_ns or [math.nan], dtype=float) * 1e-3
+        """:func:`answer_figures` of the run (``unanswered``: measurements lost on any of the
+        three hops) and the period jitter percentiles (us)."""
         jitter = _jitter_us(self.ticks) if len(self.ticks) > 1 else np.array([math.nan])
-        return {"in_time": 100.0 * self.in_time / max(self.sent, 1),
-                "jitter_p50": float(np.percentile(jitter, 50)), "jitter_p99": float(np.percentile(jitter, 99)),
-                "latency_p50": float(np.percentile(latency, 50)), "latency_p99": float(np.percentile(latency, 99)),
-                "lost": float(self.sent - self.answered)}
+        return {**answer_figures(self.published_ns, self.arrived_ns), "jitter_p50": float(np.percentile(jitter, 50)),
+                "jitter_p99": float(np.percentile(jitter, 99))}
 
 
 @contextlib.contextmanager

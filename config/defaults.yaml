@@ -100,8 +100,8 @@ controller:
       step_duration: 1.0  # step: rise time (7th-order polynomial, smooth to jerk) [s]
       gait_period: 1.2  # gait: stride period [s]
       gait_scale: 1.0  # gait: scale of the hip flexion curve (1 = about -10..+25 deg)
-      sines_amplitudes_deg: [10.0, 5.0]  # sines: amplitudes [deg]
-      sines_frequencies_hz: [0.2, 0.7]  # sines: frequencies [Hz]
+      sines_amplitudes_deg: [10.0, 5.0]  # sines: amplitudes, each 0.0 to 60.0 [deg]
+      sines_frequencies_hz: [0.2, 0.7]  # sines: frequencies, each 0.0 to 20.0 [Hz]
       sines_phases: [0.0, 0.0]  # sines: phases [rad]
     afsmc:
       c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]

@@ -23,7 +23,12 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """Declaration of one parameter: what ROS needs for a ParameterDescriptor."""
+    """Declaration of one parameter: what ROS needs for a ParameterDescriptor.
+
+    ``low`` and ``high`` bound the value, inclusive; for a list they bound every element (see
+    :func:`elements_like`), which a ROS descriptor cannot express, so there the range is in the
+    description.
+    """
 
     name: str
     default: Any
@@ -69,6 +74,13 @@ class ParameterSpec:
             for item in value:
                 if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
                     return f"{self.name} must hold finite numbers only (got {item!r})"
+            unit = f" {self.unit}" if self.unit else ""
+            allowed = f"(allowed for every element: {range_text(self.low, self.high, self.unit)})"
+            for i, item in enumerate(value):
+                if self.low is not None and item < self.low:
+                    return f"{self.name}[{i}] = {item!r} is below its minimum {self.low!r}{unit} {allowed}"
+                if self.high is not None and item > self.high:
+                    return f"{self.name}[{i}] = {item!r} is above its maximum {self.high!r}{unit} {allowed}"
             return None
         if kind in (int, float):
             if self.low is not None and value < self.low:
@@ -87,6 +99,31 @@ def quantity(default: Any, description: str, unit: str = "", low: float | None =
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda: tuple(default), metadata={"spec": spec})
     return field(default=default, metadata={"spec": spec})
+
+
+def range_text(low: float | None, high: float | None, unit: str = "") -> str:
+    """``low`` and ``high`` as words: "0.0 to 60.0 deg", "at least 0.0 Hz", "at most 1.0"."""
+    if low is not None and high is not None:
+        text = f"{low!r} to {high!r}"
+    elif low is not None:
+        text = f"at least {low!r}"
+    elif high is not None:
+        text = f"at most {high!r}"
+    else:
+        text = "any finite number"
+    return f"{text} {unit}".rstrip()
+
+
+def elements_like(scalar: Any, default: Sequence[float], description: str) -> Any:
+    """A list field each of whose elements obeys the unit and range of the field ``scalar``.
+
+    ``scalar`` is a :func:`quantity` field declared earlier in the same class body (there its
+    name still holds the field), so the bounds are written once.  The range is appended to the
+    description: ROS descriptors carry no range for array parameters.
+    """
+    spec: ParameterSpec = scalar.metadata["spec"]
+    return quantity(list(default), f"{description}, each {range_text(spec.low, spec.high)}", spec.unit,
+                    spec.low, spec.high)
 
 
 class ParameterGroup:
@@ -324,8 +361,8 @@ class ReferenceParameters(ParameterGroup):
     gait_period: float = quantity(1.2, "gait: stride period", "s", 0.2, 10.0)
     gait_scale: float = quantity(1.0, "gait: scale of the hip flexion curve (1 = about -10..+25 deg)", "",
                                  0.0, 2.0)
-    sines_amplitudes_deg: list = quantity([10.0, 5.0], "sines: amplitudes", "deg")
-    sines_frequencies_hz: list = quantity([0.2, 0.7], "sines: frequencies", "Hz")
+    sines_amplitudes_deg: list = elements_like(amplitude_deg, [10.0, 5.0], "sines: amplitudes")
+    sines_frequencies_hz: list = elements_like(frequency_hz, [0.2, 0.7], "sines: frequencies")
     sines_phases: list = quantity([0.0, 0.0], "sines: phases", "rad")
 
     def cross_field_problems(self) -> list[str]:

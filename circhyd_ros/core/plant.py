@@ -106,6 +106,11 @@ class SampledPlant:
         limit = self._params.valve_limit
         return min(max(command, -limit), limit)
 
+    def hold(self, command: float) -> None:
+        """``command`` (saturated as in (8)) acts from the start of the next sample, until the
+        command given to :meth:`step` takes over at its delay."""
+        self._u = self._saturated(command)
+
     def _switch_substep(self, delay: float | None, substeps: int) -> int:
         """Index of the sub-step at which a command ``delay`` s into the sample takes over."""
         if delay is None:

@@ -18,8 +18,9 @@ service (std_srvs/Trigger) resets adaptation, integrators and filters of the run
 
 Bad input (counted as ``rejected.<reason>`` on ``/diagnostics`` and in
 :attr:`ControllerNode.health`, warnings throttled to one line per kind and second).  A dropped
-estimate publishes no command (the plant holds its last command for that sample; the watchdogs
-bound how long).  ``joint_states`` is taken, and ``valve_command``, ``reference`` and ``controller/diagnostics``
+estimate publishes no command (in real time the plant holds its last command for that sample,
+the watchdogs bound how long; in lock-step the plant waits ``lockstep_timeout``, then runs the
+sample at null).  ``joint_states`` is taken, and ``valve_command``, ``reference`` and ``controller/diagnostics``
 published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
 
 * bytes that are not a JointState: dropped (``malformed``);

@@ -240,7 +240,9 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     compression:
         Chunk compression of the recording: none, zstd or lz4.
 
-    In real time the metrics also hold ``ros_graph``: the plant's loop statistics.
+    In real time the metrics also hold ``ros_graph``: the plant's loop statistics; in lock-step,
+    ``lockstep_timeouts`` if any sample ran without its command (the run then differs from the
+    pure core).
     """
     if config.plant_model != "nonlinear":
         raise ValueError(f"the ROS engine simulates the nonlinear plant only (plant_model "
@@ -259,6 +261,7 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     ex = None
     bag = None
     summary = None
+    timeouts = 0
     try:
         recorder = GraphRecorder(n, T, **common)
         nodes.append(recorder)
@@ -298,6 +301,10 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
                              backlog=None if bag is None else (lambda: bag.writer.pending))
         series = recorder.series
         stats = plant.stats.summary(T)
+        timeouts = 0 if realtime else plant.stats.timeouts
+        if timeouts:
+            plant.get_logger().error(f"{timeouts} lock-step timeout(s): samples ran without their command, so this "
+                                     "run does not reproduce the pure core (see metrics lockstep_timeouts)")
         if bag is not None:
             bag.drain(ex)
             summary = bag.close()
@@ -312,6 +319,8 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         if own_context:
             context.try_shutdown()
     metrics = experiment_metrics(config, series)
+    if timeouts:
+        metrics["lockstep_timeouts"] = timeouts
     if summary is not None:
         metrics["recording"] = recording_summary(summary)
     if realtime:

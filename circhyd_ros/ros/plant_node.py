@@ -10,13 +10,20 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   command arriving d seconds after tick k switches the valve d into sample k (a sub-step of the
   plant's RK4); the sample is integrated as soon as its command is known, so the next tick only
   reads the sensor and publishes.  If no command arrived by the next tick the sample runs with
-  the last command and is counted late.  Stamps are ROS time at the start plus k samples.
+  the last command and is counted late; a second command within a sample acts from the start of
+  the next one.  Stamps are ROS time at the start plus k samples: they count samples, so a tick
+  the process misses altogether (a stall of more than a period; rcl timers skip missed periods,
+  ``tick_overruns`` counts them) is not simulated, the physics pauses with the process and the
+  stamps lag ROS time by the stall from then on.
 * Lock-step (``lockstep: true``): sample k+1 is computed only when the command answering k has
   arrived, applied at t_k + timing.computation_delay exactly as the pure core does; stamps are
   k * sample_period from 0 and ``/clock`` is published before every sample whose time is a multiple
   of ``clock_period`` (rounded to whole samples; 10 ms, every 10th sample, by default), so the other
   nodes run on sim time (``use_sim_time: true``).  A command that does not come within
-  ``lockstep_timeout`` s of wall time is reported and the sample proceeds with the valve at null.
+  ``lockstep_timeout`` s of wall time is reported (ERROR) and the sample proceeds with the valve
+  at null; should that command still come, it is taken as the answer to a later sample
+  (valve_command carries no stamp), so the loop lags one sample from then on and the run no
+  longer reproduces the pure core (``run_graph`` warns and reports the timeouts).
   In lock-step the plant starts once ``measured_joint_states`` has a subscriber and
   ``valve_command`` a publisher.
 
@@ -144,7 +151,7 @@ class PlantSimulator(LogsFinalCounters, Node):
     Parameters
     ----------
     autostart:
-        Start the loop on construction (real time) or once connected (lock-step).  False leaves
+        Start the loop on the first spin (real time) or once connected (lock-step).  False leaves
         it to :meth:`start` (the in-process graph starts after discovery).
     max_samples:
         Stop after publishing this many samples (None: run forever).
@@ -204,10 +211,10 @@ class PlantSimulator(LogsFinalCounters, Node):
                                  watchdog=None if self.lockstep else self.command_watchdog,
                                  extra=self._diagnostic_values)
         if self.lockstep:
-            period = min(0.05, self._local.lockstep_timeout / 4.0)
-            self._watchdog = self.create_timer(period, self._on_watchdog, clock=self._wall)
+            self._start_lockstep_watchdog()
         if autostart and not self.lockstep:
-            self.start()
+            # Start on the first spin, not now: sample 0's stamp is then the instant the ticks begin.
+            self._start_timer = self.create_timer(1.0e-3, self._start_once, clock=self._wall)
         use_realtime_priority(self, self._local.realtime_priority)
         mode = (f"lock-step (sim time, /clock every {self._clock_every} samples)" if self.lockstep
                 else "real time")
@@ -239,10 +246,15 @@ class PlantSimulator(LogsFinalCounters, Node):
         """Whether a filter listens and a controller talks."""
         return self._measured_pub.get_subscription_count() > 0 and self._command_sub.get_publisher_count() > 0
 
+    def _start_once(self) -> None:
+        self._start_timer.cancel()
+        self.start()
+
     def start(self) -> None:
         """Publish sample 0 and, in real time, start the tick timer."""
         if self.started:
             return
+        self._apply_changes()
         self.started = True
         self._k = 0
         # Stamps: sim time from 0 in lock-step; the node's ROS time at the start otherwise.
@@ -263,18 +275,29 @@ class PlantSimulator(LogsFinalCounters, Node):
             elif cls is TimingParameters:
                 self._timing = group
             elif cls is PlantNodeParameters:
+                timeout_changed = group.lockstep_timeout != self._local.lockstep_timeout
                 self._local = group
+                if self.lockstep and timeout_changed:
+                    self._start_lockstep_watchdog()
                 self._clock_every = self._samples_per_clock()
                 self._measured_codec = cdr.JointStateCodec([group.joint_name], ("position",))
                 self.command_watchdog.set_timeout(group.command_timeout)
+
+    def _start_lockstep_watchdog(self) -> None:
+        """(Re)start the timer that starts the lock-step loop and checks lockstep_timeout (at a
+        quarter of it, at most every 50 ms)."""
+        if self._watchdog is not None:
+            self.destroy_timer(self._watchdog)
+        period = min(0.05, self._local.lockstep_timeout / 4.0)
+        self._watchdog = self.create_timer(period, self._on_watchdog, clock=self._wall)
 
     def _samples_per_clock(self) -> int:
         """Lock-step: /clock goes out every this many samples (clock_period in whole samples, >= 1)."""
         return max(1, round(self._local.clock_period / self._timing.sample_period))
 
     def _advance(self, command: float, delay: float) -> None:
-        """Integrate the current sample with ``command`` switched ``delay`` s into it."""
-        self._apply_changes()
+        """Integrate the current sample with ``command`` switched ``delay`` s into it (the
+        parameter changes were taken at the start of the input that calls this)."""
         self._state = self._plant.step(command, delay)
         self._command = command
 
@@ -330,6 +353,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         if not self.started:
             return                    # nothing to answer yet
         started = self.health.begin()
+        self._apply_changes()         # all at once, before anything of this input reads a parameter
         try:
             u, why = cdr.decode_float64(data), ""
         except cdr.MalformedMessage as exc:
@@ -340,10 +364,14 @@ class PlantSimulator(LogsFinalCounters, Node):
             u = self._resuming(u, now)
         elif valid:
             self.command_watchdog.feed(now)
+        elif self._awaiting:
+            self._resume_streak = 0   # an invalid answer breaks a run of consecutive valid ones
         if not self._awaiting:
             # A second command within one sample: it acts from the start of the next sample.
             self.stats.extra += 1
             self._command = u
+            self._plant.hold(u)
+            self._state = self._plant.state()
             self.health.end(started)
             return
         self._awaiting = False
@@ -379,6 +407,7 @@ class PlantSimulator(LogsFinalCounters, Node):
 
     def _on_tick(self) -> None:
         now = time.monotonic_ns()
+        self._apply_changes()
         period = now - self._tick_ns
         self.stats.period_ns.append(period)
         if period > 1.5 * self._period_ns:
@@ -399,6 +428,8 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._publish_sample()
 
     def _on_watchdog(self) -> None:
+        if self.started:
+            self._apply_changes()     # a plant waiting for a command is between two samples
         if not self.started:
             if self._autostart and self.connected():
                 self.get_logger().info("lock-step: filter and controller connected, starting at t = 0")
@@ -410,7 +441,9 @@ class PlantSimulator(LogsFinalCounters, Node):
                 self.stats.timeouts += 1
                 self.health.event("lockstep_timeouts", detail=(
                     f"lock-step: no command for sample {self._k} within {self._local.lockstep_timeout:g} s; "
-                    "proceeding with the valve at null"))
+                    "proceeding with the valve at null. Should that command still come, it is taken as the "
+                    "answer to a later sample (valve_command carries no stamp): the run then lags one sample "
+                    "and no longer reproduces the pure core"), level="error")
                 self._awaiting = False
                 self._advance(0.0, self._timing.computation_delay)
                 self._k += 1

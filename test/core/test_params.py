@@ -207,6 +207,47 @@ def test_sensor_range_and_sines_lengths():
         ReferenceParameters().updated({"sines_amplitudes_deg": [1.0, 2.0, 3.0]})
 
 
+# --- sum-of-sines lists: each element bounded like the single sine ------------------------------
+def _scalar(name):
+    return next(s for s in ReferenceParameters.specs() if s.name == name)
+
+
+@pytest.mark.parametrize("name, values, index, relation, scalar", [
+    ("sines_amplitudes_deg", [10.0, 1.0e300], 1, "above its maximum", "amplitude_deg"),
+    ("sines_amplitudes_deg", [-1.0, 5.0], 0, "below its minimum", "amplitude_deg"),
+    ("sines_frequencies_hz", [-5.0, 0.7], 0, "below its minimum", "frequency_hz"),
+    ("sines_frequencies_hz", [0.2, 1.0e9], 1, "above its maximum", "frequency_hz"),
+], ids=["amplitude_too_high", "amplitude_negative", "frequency_negative", "frequency_too_high"])
+def test_sines_element_out_of_range_is_rejected_naming_the_element(name, values, index, relation, scalar):
+    original = ReferenceParameters()
+    with pytest.raises(ParameterError) as rejected:
+        original.updated({name: values})
+    bounds = _scalar(scalar)                      # the single sine's bounds, declared once
+    bound = bounds.high if "above" in relation else bounds.low
+    assert str(rejected.value) == (
+        f"{name}[{index}] = {values[index]!r} is {relation} {bound!r} {bounds.unit} "
+        f"(allowed for every element: {bounds.low!r} to {bounds.high!r} {bounds.unit})")
+    spec = _scalar(name)
+    assert (spec.low, spec.high, spec.unit) == (bounds.low, bounds.high, bounds.unit)
+    assert original == ReferenceParameters()
+
+
+def test_sines_elements_at_and_inside_the_scalar_bounds_are_accepted():
+    amp, freq = _scalar("amplitude_deg"), _scalar("frequency_hz")
+    r = ReferenceParameters().updated({"kind": "sines", "sines_amplitudes_deg": [amp.low, 30, amp.high],
+                                       "sines_frequencies_hz": [freq.low, 0.5, freq.high],
+                                       "sines_phases": [0.0, -2.0, 3.0]})
+    assert r.sines_amplitudes_deg == (amp.low, 30.0, amp.high)
+    assert r.sines_frequencies_hz == (freq.low, 0.5, freq.high)
+    assert r.problems() == []
+
+
+def test_sines_element_ranges_are_in_the_description():
+    """A ROS array parameter carries no FloatingPointRange: its description states the range."""
+    assert _scalar("sines_amplitudes_deg").description == "sines: amplitudes, each 0.0 to 60.0"
+    assert _scalar("sines_frequencies_hz").description == "sines: frequencies, each 0.0 to 20.0"
+
+
 # --- updated() -----------------------------------------------------------------------------
 def test_updated_leaves_the_original_untouched_and_converts_ints():
     original = SmcParameters(c1=3600.0, c2=120.0)

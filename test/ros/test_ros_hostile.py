@@ -469,6 +469,49 @@ def test_plant_first_valid_command_resumes_with_command_resume_samples_1(ros):
     assert plant.health.events["resume_pending"] == 0
 
 
+def test_plant_invalid_answer_breaks_the_consecutive_valid_answers_needed_to_resume(ros):
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
+        Parameter("command_timeout", value=0.005), Parameter("command_resume_samples", value=3),
+        Parameter("diagnostics_period", value=0.0)])
+    plant.start()
+    plant._on_command(wire(Float64(data=0.5)))
+    plant._on_tick()
+    time.sleep(0.008)
+    plant._on_tick()
+    plant._on_tick()
+    assert plant.command_watchdog.tripped
+    for j, u in enumerate((0.2, math.nan, 0.2, 0.2)):      # valid, invalid, then only two valid in a row
+        plant._on_command(wire(Float64(data=u)))
+        plant._on_tick()
+        assert plant.command_watchdog.tripped, j
+    plant._on_command(wire(Float64(data=0.2)))              # the third valid answer in a row
+    assert plant.command_watchdog.state == "ok" and plant._state.applied_command == 0.2
+
+
+def test_plant_second_command_within_a_sample_acts_from_the_start_of_the_next(ros):
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[Parameter("diagnostics_period", value=0.0)])
+    plant.start()
+    plant._on_command(wire(Float64(data=1.0)))     # answers sample 0: integrates it
+    plant._on_command(wire(Float64(data=2.0)))     # a second one within sample 0
+    assert plant.stats.extra == 1
+    assert plant._state.applied_command == 2.0     # what the valve has from now on (ground truth)
+    plant._on_tick()
+    steps = []
+    step = plant._plant.step
+    plant._plant.step = lambda command, delay: steps.append(plant._plant.state().applied_command) or step(command, delay)
+    plant._on_command(wire(Float64(data=3.0)))     # answers sample 1: until its delay, 2.0 acts
+    assert steps == [2.0] and plant._state.applied_command == 3.0
+
+
+def test_lockstep_timeout_changed_live_changes_how_often_it_is_checked(ros):
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[Parameter("lockstep", value=True)])
+    plant.start()
+    assert plant._watchdog.timer_period_ns == 50_000_000          # min(50 ms, lockstep_timeout / 4), 1 s
+    assert all(r.successful for r in ros.set_parameters(plant, lockstep_timeout=0.02))
+    assert ros.spin_until(lambda: plant._local.lockstep_timeout == 0.02, 2.0)   # taken while it waits
+    assert plant._watchdog.timer_period_ns == 5_000_000
+
+
 # -- /diagnostics ------------------------------------------------------------------------------
 def test_every_node_reports_on_the_absolute_diagnostics_topic(ros):
     fast = [Parameter("diagnostics_period", value=0.05)]

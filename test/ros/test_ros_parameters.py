@@ -6,7 +6,9 @@ import math
 import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from circhyd_ros.core.controllers import Afsmc, Pid
 from circhyd_ros.core.params import (AfsmcParameters, ParameterError, PlantParameters, TimingParameters)
@@ -75,6 +77,8 @@ def test_valid_change_applies_at_next_step_and_is_logged(ros, controller, capfd)
     ("afsmc.c1", True, "Wrong parameter type"),             # bool for a double
     ("reference.kind", "square", "must be one of"),
     ("valve_limit", 0.0, "out of range"),
+    ("reference.sines_frequencies_hz", [-5.0, 1.0e9], "sines_frequencies_hz[0] = -5.0 is below its minimum"),
+    ("reference.sines_amplitudes_deg", [10.0, 1.0e300], "sines_amplitudes_deg[1] = 1e+300 is above its maximum"),
 ])
 def test_invalid_change_rejected_with_reason_and_nothing_changes(ros, controller, name, value, reason):
     before = controller.get_parameter(name).value
@@ -181,15 +185,26 @@ def test_params_file(ros, tmp_path):
 
 
 def test_plant_changes_apply_between_samples(ros):
+    """A change lands between two samples, all of it at once: the next sample integrates with every
+    new value (valve limit and computation delay together), none of the old."""
     plant = ros.add(PlantSimulator, autostart=False,
                     parameter_overrides=[Parameter("lockstep", value=True)])
+    plant.start()
+    steps = []
+    step = plant._plant.step
+
+    def spy(command, delay):
+        steps.append((plant._plant.params.valve_limit, delay))
+        return step(command, delay)
+    plant._plant.step = spy
     results = ros.set_parameters(plant, plant__valve_limit=5.0, timing__computation_delay=1.0e-4,
                                  lockstep=False)
     assert [r.successful for r in results] == [True, True, False]
     assert "read-only" in results[2].reason
-    assert plant._plant.params.valve_limit == PlantParameters().valve_limit
+    assert plant._plant.params.valve_limit == PlantParameters().valve_limit      # not yet: mid-sample
     assert plant._timing.computation_delay == TimingParameters().computation_delay
-    plant._advance(0.0, 0.0)
-    assert plant._plant.params.valve_limit == 5.0
-    assert plant._timing.computation_delay == 1.0e-4
+    plant._on_command(serialize_message(Float64(data=7.0)))      # the answer to sample 0
+    assert steps == [(5.0, 1.0e-4)]
+    assert plant._state.applied_command == 5.0                   # clamped to the new limit
+    assert plant.stats.clamped == 1
     assert plant.lockstep
