@@ -825,3 +825,11 @@ def test_hypothesis_parameters_never_raise_and_keep_outputs_safe(parameter_nodes
     assert all(n.health.rejected.get("internal_error", 0) == 0 for n in parameter_nodes.values())
     ctrl._command_pub.got.clear()
     parameter_nodes["angle_filter"]._pub.got.clear()
+
+
+def test_realtime_plant_starts_on_the_first_spin_not_in_its_constructor(ros):
+    """So that sample 0's stamp is the instant the ticks begin, not the constructor's."""
+    plant = ros.add(PlantSimulator)
+    assert not plant.started
+    assert ros.spin_until(lambda: plant.started and plant.sample_index >= 2, 5.0)
+    assert not plant._start_timer.is_ready() and plant._start_timer.is_canceled()
