@@ -174,7 +174,7 @@ def _print_spread(title: str, runs: list[dict[str, float]]) -> None:
     """Median and range of each figure over repeated runs."""
     print(f"  {title}, {len(runs)} runs: median (min - max)")
     for key, label, unit, fmt in FIGURES:
-        values = sorted(r[key] for r in runs if r and not math.isnan(r[key]))
+        values = sorted(r[key] for r in runs if r and key in r and not math.isnan(r[key]))
         if values:
             spread = f"{fmt.format(statistics.median(values))} ({fmt.format(values[0])} - {fmt.format(values[-1])})"
             print(f"    {label:32s} {spread} {unit}")

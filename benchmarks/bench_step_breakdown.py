@@ -181,32 +181,39 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=2, help="timed runs (the first warms up; the last is printed)")
     args = parser.parse_args()
     samples = int(round(args.seconds / bench_graph.TimingParameters().sample_period))
-    steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)       # untimed
     timing = Timing()
     timing.calibrate()
     originals = instrument(timing)
     try:
         core = core_run_us(args.seconds, timing)
+    finally:
+        restore(originals)
+    steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)       # untimed, right before
+    originals = instrument(timing)
+    try:
         for _ in range(max(args.repeat, 1)):
             timing.clear()
             timed_steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)
     finally:
         restore(originals)
-    per_sample = 1e6 / steps_per_s
     print(f"bench_step_breakdown: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; lock-step, three "
-          f"nodes, one process, {args.seconds:g} simulated s: {steps_per_s:.0f} steps/s = {per_sample:.1f} us per "
-          f"sample untimed ({timed_steps_per_s:.0f} timed; timing's cost per call {timing.booked_ns * 1e-3:.2f} us "
-          f"inside the span, {timing.full_ns * 1e-3:.2f} us whole, both taken off); us per sample:")
-    callbacks = 0.0
+          f"nodes, one process, {args.seconds:g} simulated s: {steps_per_s:.0f} steps/s = {1e6 / steps_per_s:.1f} us "
+          f"per sample untimed, just before the timed runs ({timed_steps_per_s:.0f} timed; the timing's cost per call, "
+          f"{timing.booked_ns * 1e-3:.2f} us inside the span and {timing.full_ns * 1e-3:.2f} us whole, is taken off "
+          f"below); us per sample:")
     for title, group in (("the callbacks, inclusive", CALLBACKS), ("across the three callbacks", ACROSS)):
         print(f"  {title}:")
         for label in dict.fromkeys(entry[2] for entry in group):
             depth = next(d for *_, lbl, d in group if lbl == label)
             us = timing.us_per_sample(label, samples)
-            callbacks += us if group is CALLBACKS and depth == 0 else 0.0
             calls = timing.calls[label] / samples
             print(f"    {'  ' * depth}{label:{56 - 2 * depth}s} {us:7.1f}   ({calls:.2f} calls per sample)")
-    print(f"  dispatch and delivery: the untimed sample less the three callbacks: {per_sample - callbacks:.1f}")
+    # Within the timed run: its wall time per sample less the callbacks as measured and their own
+    # timing's cost outside the measured spans.
+    timed_per_sample = 1e6 / timed_steps_per_s
+    raw = sum(timing.totals[label] + timing.calls[label] * (timing.full_ns - timing.booked_ns)
+              for _, _, label, depth in CALLBACKS if depth == 0) * 1e-3 / samples
+    print(f"  dispatch and delivery (the timed run's sample less its callbacks): {timed_per_sample - raw:.1f}")
     print(f"  the same experiment in the pure core (no ROS): physics {core[PHYSICS]:.1f}, control law "
           f"{core[LAW]:.1f} us per sample")
     bare = bench_graph.lockstep_bare_graph("events", args.seconds)

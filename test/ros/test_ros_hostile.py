@@ -453,9 +453,10 @@ def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
     assert plant.health.events["resume_pending"] == 8
 
 
-def test_plant_first_valid_command_resumes_with_command_resume_samples_1(ros):
+def _tripped_plant(ros, resume_samples: int) -> PlantSimulator:
+    """A real-time plant whose command watchdog (5 ms) has tripped after one valid command."""
     plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
-        Parameter("command_timeout", value=0.005), Parameter("command_resume_samples", value=1),
+        Parameter("command_timeout", value=0.005), Parameter("command_resume_samples", value=resume_samples),
         Parameter("diagnostics_period", value=0.0)])
     plant.start()
     plant._on_command(wire(Float64(data=0.5)))
@@ -464,22 +465,18 @@ def test_plant_first_valid_command_resumes_with_command_resume_samples_1(ros):
     plant._on_tick()                                # late itself: one more chance for the commands
     plant._on_tick()
     assert plant.command_watchdog.tripped
+    return plant
+
+
+def test_plant_first_valid_command_resumes_with_command_resume_samples_1(ros):
+    plant = _tripped_plant(ros, 1)
     plant._on_command(wire(Float64(data=0.2)))
     assert plant.command_watchdog.state == "ok" and plant._state.applied_command == 0.2
     assert plant.health.events["resume_pending"] == 0
 
 
 def test_plant_invalid_answer_breaks_the_consecutive_valid_answers_needed_to_resume(ros):
-    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
-        Parameter("command_timeout", value=0.005), Parameter("command_resume_samples", value=3),
-        Parameter("diagnostics_period", value=0.0)])
-    plant.start()
-    plant._on_command(wire(Float64(data=0.5)))
-    plant._on_tick()
-    time.sleep(0.008)
-    plant._on_tick()
-    plant._on_tick()
-    assert plant.command_watchdog.tripped
+    plant = _tripped_plant(ros, 3)
     for j, u in enumerate((0.2, math.nan, 0.2, 0.2)):      # valid, invalid, then only two valid in a row
         plant._on_command(wire(Float64(data=u)))
         plant._on_tick()
