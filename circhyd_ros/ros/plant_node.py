@@ -428,13 +428,12 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._publish_sample()
 
     def _on_watchdog(self) -> None:
-        if self.started:
-            self._apply_changes()     # a plant waiting for a command is between two samples
         if not self.started:
             if self._autostart and self.connected():
                 self.get_logger().info("lock-step: filter and controller connected, starting at t = 0")
                 self.start()
             return
+        self._apply_changes()         # a plant waiting for a command is between two samples
         if self._awaiting and not self.finished:
             waited = (time.monotonic_ns() - self._published_ns) * 1e-9
             if waited > self._local.lockstep_timeout:
