@@ -201,7 +201,7 @@ def _one_process_graph(kind: str, plant_params: list[Parameter], node_params: li
     nodes = []
     try:
         plant = plant_class(context=ctx, namespace=ns, autostart=False, parameter_overrides=plant_params,
-                               **plant_kwargs)
+                            **plant_kwargs)
         nodes = [plant, AngleFilter(context=ctx, namespace=ns, parameter_overrides=node_params),
                  ControllerNode(context=ctx, namespace=ns, parameter_overrides=node_params)]
         for node in nodes:
@@ -365,7 +365,7 @@ def realtime_three_processes(kind: str, seconds: float, priority: int = 0) -> di
     plant = None
     try:
         plant = TimedPlant(context=ctx, namespace=ns, autostart=False, stats_window=_window(seconds),
-                               parameter_overrides=_priority(priority))
+                           parameter_overrides=_priority(priority))
         ex.add_node(plant)
         # Connected, filter to controller too (as the plant sees the graph): wait for the children.
         def connected() -> bool:
@@ -430,8 +430,7 @@ def lockstep_run_graph(kind: str, seconds: float) -> tuple[float, float]:
 
 def lockstep_bare_graph(kind: str, seconds: float) -> float:
     """Steps per second of the graph's shape with no work (bench_wakeup.BareGraph) in lock-step."""
-    samples = int(round(seconds / TimingParameters().sample_period))
-    with bare_graph(kind, lockstep=True, samples=samples) as (graph, ex):
+    with bare_graph(kind, lockstep=True, samples=ExperimentConfig(duration=seconds).samples) as (graph, ex):
         if graph is None:
             return math.nan
         t0 = time.monotonic()
@@ -440,7 +439,8 @@ def lockstep_bare_graph(kind: str, seconds: float) -> float:
         return graph.answered / (time.monotonic() - t0)
 
 
-LOCKSTEP_FIGURES = (("bare", "bare graph, no work"), ("default", f"three nodes, /clock every {PlantNodeParameters().clock_period * 1e3:g} ms"),
+LOCKSTEP_FIGURES = (("bare", "bare graph, no work"),
+                    ("default", f"three nodes, /clock every {PlantNodeParameters().clock_period * 1e3:g} ms"),
                     ("every", "three nodes, /clock every sample"),
                     ("graph", "run_graph, set-up included"), ("steady", "run_graph, steady"))
 

@@ -43,6 +43,7 @@ from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
 from circhyd_ros.ros.parameters import NodeParameters  # noqa: E402
 from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
 
+
 def _laws(cls: type = Controller) -> list[type]:
     """Controller and all its subclasses (each class that defines ``update`` gets timed)."""
     return [cls, *(sub for direct in cls.__subclasses__() for sub in _laws(direct))]
@@ -164,15 +165,14 @@ def restore(originals) -> None:
         setattr(owner, name, function)
 
 
-def core_run_us(seconds: float, timing: Timing) -> dict[str, float]:
+def core_run_us(config: ExperimentConfig, timing: Timing) -> dict[str, float]:
     """us per sample of the timed physics and law in the same experiment run by the pure core (no
     ROS): the same samples, commands and physics as the lock-step graph (which reproduces it)."""
     timing.clear()
     timing.on = True
-    simulate(ExperimentConfig(duration=seconds))
+    simulate(config)
     timing.on = False
-    samples = int(round(seconds / bench_graph.TimingParameters().sample_period))
-    return {label: timing.us_per_sample(label, samples) for label in (PHYSICS, LAW)}
+    return {label: timing.us_per_sample(label, config.samples) for label in (PHYSICS, LAW)}
 
 
 def main() -> int:
@@ -180,12 +180,13 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
     parser.add_argument("--repeat", type=int, default=2, help="timed runs (the first warms up; the last is printed)")
     args = parser.parse_args()
-    samples = int(round(args.seconds / bench_graph.TimingParameters().sample_period))
+    config = ExperimentConfig(duration=args.seconds)     # lockstep_three_nodes runs the same samples
+    samples = config.samples
     timing = Timing()
     timing.calibrate()
     originals = instrument(timing)
     try:
-        core = core_run_us(args.seconds, timing)
+        core = core_run_us(config, timing)
     finally:
         restore(originals)
     steps_per_s = bench_graph.lockstep_three_nodes("events", args.seconds)       # untimed, right before
