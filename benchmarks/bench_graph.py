@@ -131,6 +131,7 @@ FIGURES = (("in_time", "in time, n-th answer to n-th sample", "%", "{:.3f}"),
            ("plant_latency_p99", "latency p99, as the plant counts", "us", "{:.1f}"),
            ("unanswered", "samples without an answer", "", "{:.0f}"),
            ("extra", "commands beyond one per sample", "", "{:.0f}"),
+           ("skipped", "ticks missed in stalls (not published)", "", "{:.0f}"),
            ("lost", "valve commands lost", "", "{:.0f}"), ("cpu", "CPU of one core", "%", "{:.1f}"))
 
 
@@ -151,7 +152,8 @@ def _report(title: str, plant: TimedPlant, wall: float, cpu: float, sent: int | 
     s = plant.stats.summary(plant.sample_period)
     received = int(s["answers"] + s["extra"])      # a late answer counts as extra: not lost
     figures = {**answer_figures(plant.published_ns, plant.arrived_ns), "jitter_p50": s["jitter_p50_us"],
-               "jitter_p99": s["jitter_p99_us"], "lost": math.nan if sent is None else float(sent - received),
+               "jitter_p99": s["jitter_p99_us"], "skipped": float(s["skipped"]),
+               "lost": math.nan if sent is None else float(sent - received),
                "cpu": 100.0 * cpu / wall}
     notes = {"plant_in_time": f"the plant's own count: late {s['late']:.0f}, {100.0 * s['in_time_fraction']:.3f} %",
              "lost": f"sent {sent}, received {received}"}

@@ -14,7 +14,7 @@ import numpy as np
 
 from .controllers import CONTROLLERS, Controller, make_controller
 from .differentiators import make_differentiator
-from .metrics import tracking_metrics
+from .metrics import evaluation_start, tracking_metrics
 from .params import (FilterParameters, ParameterGroup, PlantParameters, ReferenceParameters,
                      SensorParameters, TimingParameters)
 from .plant import NonlinearPlant, ReducedPlant
@@ -126,10 +126,25 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
     return SimulationResult(config, series, experiment_metrics(config, series))
 
 
-def experiment_metrics(config: ExperimentConfig, series: dict[str, np.ndarray]) -> dict:
-    """:func:`~circhyd_ros.core.metrics.tracking_metrics` of a run plus what identifies it."""
-    metrics = tracking_metrics(series["time"], series["reference"], series["angle"], series["command"],
-                               config.plant.valve_limit)
+def experiment_metrics(config: ExperimentConfig, series: dict[str, np.ndarray],
+                       present: np.ndarray | None = None) -> dict:
+    """:func:`~circhyd_ros.core.metrics.tracking_metrics` of a run plus what identifies it.
+
+    ``present``: which samples the run holds (a real-time ROS run skips the samples of ticks a
+    stalled plant missed); the others are left out and counted in ``samples_missing``, and the
+    evaluation window is that of the configured duration.
+    """
+    if present is None:
+        metrics = tracking_metrics(series["time"], series["reference"], series["angle"], series["command"],
+                                   config.plant.valve_limit)
+    else:
+        if not present.any():
+            raise ValueError("the run holds no sample")
+        metrics = tracking_metrics(series["time"][present], series["reference"][present], series["angle"][present],
+                                   series["command"][present], config.plant.valve_limit,
+                                   window_start=evaluation_start(config.duration))
+        metrics["samples_missing"] = int(present.size - np.count_nonzero(present))
+        series = {key: series[key][present] for key in ("phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain")}
     metrics.update({
         "controller": config.law,
         "payload_kg": config.plant.payload_mass_kg,

@@ -18,7 +18,10 @@ reading publishes nothing):
   dropped (``arrays_mismatched``);
 * non-finite position: dropped (``non_finite``); a position outside [``position_min``,
   ``position_max``] (default the sensor's range, +-pi): dropped as implausible (``out_of_range``);
-* stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``);
+* the very bytes of the last accepted reading again (a re-send: the lock-step plant re-sends
+  sample 0 until the loop answers it): the same estimate is published again, nothing is updated
+  (``resends_answered``);
+* another stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``);
 * stamp before the last accepted one: dropped (``stamp_backwards``), unless more than
   ``max_missed_samples`` consecutive readings are: the source restarted, the estimator is
   re-initialised from that reading (``reinit_restart``);
@@ -54,7 +57,7 @@ NODE_NAME = "angle_filter"
 REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "out_of_range", "stamp_repeated",
                   "stamp_backwards", "estimate_non_finite", "internal_error")
 #: Other counted events.
-EVENTS = ("samples_filled", "reinit_gap", "reinit_restart")
+EVENTS = ("samples_filled", "reinit_gap", "reinit_restart", "resends_answered")
 
 
 class AngleFilter(LogsFinalCounters, Node):
@@ -69,6 +72,7 @@ class AngleFilter(LogsFinalCounters, Node):
         self._estimator = make_differentiator(self._timing.sample_period, self._filter_params)
         self._stamps = StampSequence(names.period_ns(self._timing.sample_period), self._local.max_missed_samples)
         self._last_reading: float | None = None
+        self._last_exchange: tuple[bytes, bytes] | None = None     # (last accepted reading, its estimate)
         self.updates = 0
         self.health = NodeHealth(self, input_name=names.MEASURED_JOINT_STATES, reasons=REJECT_REASONS,
                                  events=EVENTS, warn_events=("reinit_gap", "reinit_restart"),
@@ -107,6 +111,7 @@ class AngleFilter(LogsFinalCounters, Node):
         self._estimator.reset()
         self._stamps.reset()
         self._last_reading = None
+        self._last_exchange = None
 
     def _apply_changes(self) -> None:
         for cls, group in self._params.take_changes().items():
@@ -140,6 +145,10 @@ class AngleFilter(LogsFinalCounters, Node):
     def _handle(self, data: bytes) -> None:
         self._apply_changes()
         health = self.health
+        if self._last_exchange is not None and data == self._last_exchange[0]:
+            self._pub.publish(self._last_exchange[1])           # a re-send: the same answer again
+            health.event("resends_answered")
+            return
         try:
             msg = self._reading_codec.unpack(data)
         except cdr.MalformedMessage as exc:
@@ -176,8 +185,9 @@ class AngleFilter(LogsFinalCounters, Node):
             self._last_reading = None
             return
         # x3 goes in effort: an acceleration in rad/s^2, not a torque.
-        self._pub.publish(self._estimate_codec.pack(msg.sec, msg.nanosec, msg.frame_id,
-                                                    (est.angle, est.velocity, est.acceleration)))
+        out = self._estimate_codec.pack(msg.sec, msg.nanosec, msg.frame_id, (est.angle, est.velocity, est.acceleration))
+        self._pub.publish(out)
+        self._last_exchange = (bytes(data), out)
         self.updates += 1
 
 

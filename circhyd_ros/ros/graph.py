@@ -97,6 +97,7 @@ class GraphRecorder(Node):
         self.series = {name: np.full(samples, math.nan) for name in SERIES}
         self.series["time"] = np.arange(samples) * sample_period
         self.received = dict.fromkeys(self.TOPICS, 0)
+        self.present = {topic: np.zeros(samples, dtype=bool) for topic in self.TOPICS}   # filed, per sample
         self.remaining = samples * len(self.TOPICS)
         self.done = Future()             # every sample of every topic filed
         qos = names.LOOP_QOS
@@ -132,8 +133,7 @@ class GraphRecorder(Node):
             series = self.series
             for i, key in enumerate(keys, 2):
                 series[key][k] = values[i]
-            self.received[topic] += 1
-            self._count_down()
+            self._filed(topic, k)
 
     def _on_truth(self, data: bytes) -> None:
         self._file("truth", data, self._truth_codec, _TRUTH)
@@ -150,10 +150,16 @@ class GraphRecorder(Node):
         k = self._index(msg.sec, msg.nanosec)
         if k is not None:
             self.series["x1"][k], self.series["x2"][k], self.series["x3"][k] = x
-            self.received["estimate"] += 1
-            self._count_down()
+            self._filed("estimate", k)
 
-    def _count_down(self) -> None:
+    def _filed(self, topic: str, k: int) -> None:
+        """Sample ``k`` of ``topic`` is in the series; counted once (a lock-step start may re-send
+        sample 0, and the filter then answers it again)."""
+        present = self.present[topic]
+        if present[k]:
+            return
+        present[k] = True
+        self.received[topic] += 1
         self.remaining -= 1
         if self.remaining <= 0 and not self.done.done():
             self.done.set_result(True)
@@ -240,7 +246,10 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     compression:
         Chunk compression of the recording: none, zstd or lz4.
 
-    In real time the metrics also hold ``ros_graph``: the plant's loop statistics; in lock-step,
+    In real time the metrics also hold ``ros_graph``: the plant's loop statistics (``skipped``:
+    samples of ticks a stall made the plant miss, never published; ``lost``: published samples
+    missing from the series), and the tracking figures leave out the samples the series lacks
+    (``samples_missing``); in lock-step,
     ``lockstep_timeouts`` if any sample ran without its command (the run then differs from the
     pure core).
     """
@@ -318,11 +327,14 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
             node.destroy_node()
         if own_context:
             context.try_shutdown()
-    metrics = experiment_metrics(config, series)
+    # Real time: the samples of ticks the plant skipped in a stall were never published, and a
+    # message may be lost; the figures are those of the samples the run holds.
+    present = recorder.present["truth"] & recorder.present["diagnostics"] if realtime else None
+    metrics = experiment_metrics(config, series, present)
     if timeouts:
         metrics["lockstep_timeouts"] = timeouts
     if summary is not None:
         metrics["recording"] = recording_summary(summary)
     if realtime:
-        metrics["ros_graph"] = {**stats, "lost": int(n - min(recorder.received.values()))}
+        metrics["ros_graph"] = {**stats, "lost": int(stats["samples"] - min(recorder.received.values()))}
     return SimulationResult(config, series, metrics)

@@ -7,14 +7,19 @@ by order: the first command after a measurement answers it.  The plant's timers 
 steady clock whatever ``use_sim_time`` says (it is the hardware, and the source of ``/clock``).
 
 * Real time (``lockstep: false``, default): a wall timer ticks at 1/timing.sample_period.  A
-  command arriving d seconds after tick k switches the valve d into sample k (a sub-step of the
+  command arriving d seconds after sample k's instant (tick k's place on the timer's grid, which
+  the tick itself follows by its wake-up) switches the valve d into sample k (a sub-step of the
   plant's RK4); the sample is integrated as soon as its command is known, so the next tick only
   reads the sensor and publishes.  If no command arrived by the next tick the sample runs with
   the last command and is counted late; a second command within a sample acts from the start of
-  the next one.  Stamps are ROS time at the start plus k samples: they count samples, so a tick
-  the process misses altogether (a stall of more than a period; rcl timers skip missed periods,
-  ``tick_overruns`` counts them) is not simulated, the physics pauses with the process and the
-  stamps lag ROS time by the stall from then on.
+  the next one.  Stamps are ROS time at the start plus k samples, k the index of the tick on the
+  timer's grid: a tick the process misses altogether (a stall of more than a period; rcl timers
+  skip missed periods, ``tick_overruns`` counts the late ticks) is still simulated, as the
+  hardware would have moved on, with the command held, but never published (``samples_skipped``):
+  the next tick publishes the sample of its own time, and the filter and controller see a gap in
+  the stamps (beyond their ``max_missed_samples`` the filter re-initialises its estimator and the
+  controller clears the law's memory).  At most :data:`MAX_CATCH_UP` s of skipped samples are simulated at once; the
+  physics pauses for the rest of a longer stall (logged).
 * Lock-step (``lockstep: true``): sample k+1 is computed only when the command answering k has
   arrived, applied at t_k + timing.computation_delay exactly as the pure core does; stamps are
   k * sample_period from 0 and ``/clock`` is published before every sample whose time is a multiple
@@ -24,8 +29,18 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   at null; should that command still come, it is taken as the answer to a later sample
   (valve_command carries no stamp), so the loop lags one sample from then on and the run no
   longer reproduces the pure core (``run_graph`` warns and reports the timeouts).
-  In lock-step the plant starts once ``measured_joint_states`` has a subscriber and
-  ``valve_command`` a publisher.
+  Started on its own in lock-step, the plant waits for the whole loop before it publishes sample
+  0: its own links (a reader of ``measured_joint_states``, a writer of ``valve_command``) and the
+  filter -> controller link, seen in the ROS graph as a node that reads ``measured_joint_states``
+  and writes ``joint_states`` and a node that writes ``valve_command`` and reads ``joint_states``,
+  on two consecutive checks (names remapped as the plant's own).  If the graph never shows that
+  link (``joint_states`` remapped on the filter and controller only) the plant starts anyway
+  :data:`CHAIN_WAIT` s after its own links are up, with a warning.  The graph shows endpoints, not
+  whether two of them matched: between processes the filter and the controller may discover each
+  other seconds later than the plant sees both.  So until the loop has answered once, sample 0
+  goes out again every :data:`START_RESEND` s (the same bytes; the filter answers a re-send with
+  the same estimate) instead of timing out, and the run starts at t = 0 whenever the loop is up
+  (``start_resends``); ``lockstep_timeout`` counts from the first answer on.
 
 ``valve_command`` is taken and ``measured_joint_states``, ``plant/ground_truth`` and ``/clock``
 published as serialized bytes (:mod:`.cdr`; ordinary messages on the wire).
@@ -79,6 +94,19 @@ from .parameters import NodeParameters
 from .runtime import run_node, use_realtime_priority
 
 NODE_NAME = "plant_sim"
+#: Real time: the longest stall (s) whose skipped ticks are simulated; the physics pauses for the rest.
+MAX_CATCH_UP = 1.0
+#: Lock-step: until the loop has answered once, sample 0 goes out again after this many wall seconds
+#: without an answer (a filter answers the re-sent bytes with its estimate again), instead of
+#: timing out: the run starts at its first answer.
+START_RESEND = 0.25
+#: Lock-step autostart: wall seconds the plant waits, once its own links are up, for the graph to
+#: show the filter -> controller link before it starts without it (see the module docstring).
+CHAIN_WAIT = 5.0
+#: Lock-step autostart: consecutive checks (one per lock-step watchdog period, 50 ms by default)
+#: that must see the whole loop: time for the filter's writer and the controller's reader, both
+#: in the graph, to match each other too.
+CHAIN_CHECKS = 2
 
 
 class SampleWindow:
@@ -124,6 +152,8 @@ class LoopStatistics:
     rejected: int = 0             # non-finite commands
     clamped: int = 0              # commands beyond the valve limit, clamped
     overruns: int = 0             # ticks more than half a period late (real time)
+    skipped: int = 0              # samples of ticks the process missed: not published (real time)
+    paused: int = 0               # of those, beyond MAX_CATCH_UP at once: not simulated either
     latency_ns: SampleWindow = field(init=False)
     period_ns: SampleWindow = field(init=False)
 
@@ -135,7 +165,7 @@ class LoopStatistics:
         """Counts, the in-time fraction and latency / jitter percentiles (us) of the ``last`` samples."""
         out: dict[str, float] = {k: getattr(self, k) for k in
                                  ("samples", "answers", "in_time", "late", "extra", "timeouts", "rejected",
-                                  "clamped", "overruns")}
+                                  "clamped", "overruns", "skipped", "paused")}
         out["in_time_fraction"] = self.in_time / self.samples if self.samples else math.nan
 
         jitter = np.abs(self.period_ns.recent(last) - period * 1e9)
@@ -154,7 +184,8 @@ class PlantSimulator(LogsFinalCounters, Node):
         Start the loop on the first spin (real time) or once connected (lock-step).  False leaves
         it to :meth:`start` (the in-process graph starts after discovery).
     max_samples:
-        Stop after publishing this many samples (None: run forever).
+        Stop at sample index ``max_samples``: after publishing that many samples, less those of
+        ticks skipped in a stall (None: run forever).
     stats_window:
         How many latency and period samples :attr:`stats` keeps.
     **kwargs:
@@ -194,18 +225,24 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._origin_ns = 0            # stamp of sample 0
         self._awaiting = False         # the last published sample has no answer yet
         self._published_ns = 0         # monotonic instant of the last publication
+        self._measured_bytes = b""     # the last sample published on measured_joint_states, serialized
         self._tick_ns = 0              # monotonic instant of the last tick (real time)
+        self._tick_1_ns = 0            # monotonic instant tick 1 (sample 1) is due, on the timer's grid
+        self._sample_ns = 0            # monotonic instant of the current sample, on that grid
         self.started = False
         self.done = Future()           # completed with the last of max_samples
         self._tick_timer = None
         self._watchdog = None
         self._autostart = autostart
+        self._links_up_ns: int | None = None   # lock-step autostart: since when connected() holds
+        self._chain_seen = 0                    # lock-step autostart: consecutive checks seeing the loop
         # The plant is the hardware: its timers run on the steady clock, whatever use_sim_time says.
         self._wall = WallClock(clock_type=ClockType.STEADY_TIME)
         self.command_watchdog = Watchdog(self._local.command_timeout)
         self._resume_streak = 0        # consecutive samples answered by a valid command while tripped
         self.health = NodeHealth(self, input_name=names.VALVE_COMMAND, reasons=("non_finite", "malformed"),
-                                 events=("clamped", "tick_overruns", "lockstep_timeouts", "resume_pending"),
+                                 events=("clamped", "tick_overruns", "samples_skipped", "lockstep_timeouts",
+                                         "start_resends", "resume_pending"),
                                  warn_events=("clamped", "lockstep_timeouts"),
                                  period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
                                  watchdog=None if self.lockstep else self.command_watchdog,
@@ -246,6 +283,48 @@ class PlantSimulator(LogsFinalCounters, Node):
         """Whether a filter listens and a controller talks."""
         return self._measured_pub.get_subscription_count() > 0 and self._command_sub.get_publisher_count() > 0
 
+    def loop_visible(self) -> bool:
+        """Whether the ROS graph shows the loop through filter and controller: a node that reads
+        measured_joint_states and writes joint_states, and a node that writes valve_command and
+        reads joint_states (rclpy expands and remaps the names as for this node's own endpoints).
+        Endpoints in the graph do not prove that the filter's writer has matched the controller's
+        reader: a heuristic that makes a start before that unlikely, not impossible."""
+        measured, estimate, command = names.MEASURED_JOINT_STATES, names.JOINT_STATES, names.VALVE_COMMAND
+
+        def nodes(endpoints) -> set[tuple[str, str]]:
+            return {(e.node_namespace, e.node_name) for e in endpoints}
+
+        estimate_writers = nodes(self.get_publishers_info_by_topic(estimate))
+        estimate_readers = nodes(self.get_subscriptions_info_by_topic(estimate))
+        return (bool(nodes(self.get_subscriptions_info_by_topic(measured)) & estimate_writers)
+                and bool(nodes(self.get_publishers_info_by_topic(command)) & estimate_readers))
+
+    def _ready_to_start(self) -> bool:
+        """Lock-step autostart: the loop is up (see the module docstring), or the plant's own links
+        have been up for CHAIN_WAIT s without the graph showing the rest of it."""
+        if not self.connected():
+            self._links_up_ns, self._chain_seen = None, 0
+            return False
+        now = time.monotonic_ns()
+        if self._links_up_ns is None:
+            self._links_up_ns = now
+        if self.loop_visible():
+            self._chain_seen += 1
+            if self._chain_seen >= CHAIN_CHECKS:
+                self.get_logger().info("lock-step: filter and controller connected (the loop is up), starting at t = 0")
+                return True
+            return False
+        self._chain_seen = 0
+        if now - self._links_up_ns >= CHAIN_WAIT * 1e9:
+            self.get_logger().warning(
+                f"lock-step: a filter reads {names.MEASURED_JOINT_STATES} and a controller writes "
+                f"{names.VALVE_COMMAND}, but after {CHAIN_WAIT:g} s the graph still shows no node passing "
+                f"{self.resolve_topic_name(names.JOINT_STATES)} from one to the other (remapped on those nodes "
+                "only?): starting anyway; if the controller is not connected yet, sample 0 waits for "
+                "lockstep_timeout")
+            return True
+        return False
+
     def _start_once(self) -> None:
         self._start_timer.cancel()
         self.start()
@@ -264,6 +343,17 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._publish_sample()
         if not self.lockstep:
             self._tick_timer = self.create_timer(self._timing.sample_period, self._on_tick, clock=self._wall)
+            self._tick_1_ns = time.monotonic_ns() + self._tick_timer.time_until_next_call()
+            self._sample_ns = self._tick_1_ns - self._period_ns
+
+    def _due_sample(self, now: int) -> int:
+        """Real time, at a tick (``now``): the index of this tick's sample on the timer's grid. The
+        instant of the timer's next call is exact (rcl keeps it on the grid, skipping missed periods);
+        ``now``, the callback's, is late by the wake-up."""
+        until = self._tick_timer.time_until_next_call()
+        if until is None:
+            return self._k + 1
+        return round((now + until - self._tick_1_ns) / self._period_ns)
 
     # -- loop ----------------------------------------------------------------------------
     def _apply_changes(self) -> None:
@@ -310,7 +400,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         if self._clock_pub is not None and self._k % self._clock_every == 0:
             self._clock_pub.publish(cdr.encode_clock(sec, nanosec))
         y = self._sensor.read(s.angle)
-        data = self._measured_codec.pack(sec, nanosec, "", (y,))
+        data = self._measured_bytes = self._measured_codec.pack(sec, nanosec, "", (y,))
         self._awaiting = True
         self._published_ns = time.monotonic_ns()
         self._measured_pub.publish(data)
@@ -384,7 +474,7 @@ class PlantSimulator(LogsFinalCounters, Node):
             self._publish_sample()
         else:
             # Integrate the sample now that its input is known; the next tick only publishes.
-            delay = min(max((now - self._tick_ns) * 1e-9, 0.0), self._timing.sample_period)
+            delay = min(max((now - self._sample_ns) * 1e-9, 0.0), self._timing.sample_period)
             self._advance(u, delay)
         self.health.end(started)
 
@@ -407,6 +497,7 @@ class PlantSimulator(LogsFinalCounters, Node):
 
     def _on_tick(self) -> None:
         now = time.monotonic_ns()
+        due = self._due_sample(now)
         self._apply_changes()
         period = now - self._tick_ns
         self.stats.period_ns.append(period)
@@ -424,19 +515,42 @@ class PlantSimulator(LogsFinalCounters, Node):
             self.stats.late += 1
             self.health.missed_deadlines += 1
             self._advance(self._command, 0.0)
+        skipped = max(due - self._k - 1, 0)          # ticks the timer skipped: the process stalled
+        if self.max_samples is not None:
+            skipped = min(skipped, max(self.max_samples - self._k - 1, 0))
+        if skipped:
+            self._catch_up(skipped)
         self._k += 1
+        self._sample_ns = self._tick_1_ns + (self._k - 1) * self._period_ns
         self._publish_sample()
+
+    def _catch_up(self, skipped: int) -> None:
+        """Simulate the samples of ``skipped`` ticks the process missed, with the command held (the
+        hardware would have moved on), and count them; they are never published."""
+        simulated = min(skipped, round(MAX_CATCH_UP / self._timing.sample_period))
+        for _ in range(simulated):
+            self._advance(self._command, 0.0)
+        self._k += skipped
+        self.stats.skipped += skipped
+        self.stats.paused += skipped - simulated
+        self.health.event("samples_skipped", skipped, detail=(
+            f"{skipped} tick(s) missed (the process stalled for {skipped * self._timing.sample_period * 1e3:.0f} ms "
+            "or more): their samples simulated with the command held, not published"
+            + ("" if simulated == skipped else f"; the physics paused for the {skipped - simulated} beyond "
+               f"{MAX_CATCH_UP:g} s")))
 
     def _on_watchdog(self) -> None:
         if not self.started:
-            if self._autostart and self.connected():
-                self.get_logger().info("lock-step: filter and controller connected, starting at t = 0")
+            if self._autostart and self._ready_to_start():
                 self.start()
             return
         self._apply_changes()         # a plant waiting for a command is between two samples
         if self._awaiting and not self.finished:
             waited = (time.monotonic_ns() - self._published_ns) * 1e-9
-            if waited > self._local.lockstep_timeout:
+            if self.stats.answers == 0 and self._k == 0:
+                if waited >= START_RESEND:
+                    self._resend_sample_0()
+            elif waited > self._local.lockstep_timeout:
                 self.stats.timeouts += 1
                 self.health.event("lockstep_timeouts", detail=(
                     f"lock-step: no command for sample {self._k} within {self._local.lockstep_timeout:g} s; "
@@ -447,6 +561,17 @@ class PlantSimulator(LogsFinalCounters, Node):
                 self._advance(0.0, self._timing.computation_delay)
                 self._k += 1
                 self._publish_sample()
+
+    def _resend_sample_0(self) -> None:
+        """Lock-step, before the first answer: sample 0 again, the same bytes (the filter answers a
+        re-send with the same estimate). A late joiner of the loop (a controller whose reader had
+        not matched the filter's writer yet) then still gets it, and the run starts at t = 0."""
+        self.health.event("start_resends", detail=(
+            f"lock-step: no answer to sample 0 within {START_RESEND:g} s (filter or controller not matched "
+            f"yet?): sample 0 sent again, every {START_RESEND:g} s until the loop answers; lockstep_timeout "
+            "counts from the first answer on"), level="info")
+        self._published_ns = time.monotonic_ns()
+        self._measured_pub.publish(self._measured_bytes)
 
     def _diagnostic_values(self) -> dict[str, object]:
         """The plant's own values in its /diagnostics status (loop timing of the recent samples)."""

@@ -110,3 +110,29 @@ def test_experiment_config_is_validated(plant_params):
             config(plant_params, duration=bad)
     with pytest.raises(ValueError, match="plant_model must be 'nonlinear' or 'reduced'"):
         config(plant_params, plant_model="linear")
+
+
+def test_experiment_metrics_leave_out_the_samples_a_run_does_not_hold():
+    """A real-time ROS run skips the samples of ticks a stalled plant missed (NaN in its series)."""
+    from circhyd_ros.core.closed_loop import experiment_metrics
+    from circhyd_ros.core.metrics import tracking_metrics
+
+    config = ExperimentConfig(law="pid", duration=0.4)
+    full = simulate(config)
+    series = {k: np.array(v, dtype=float) for k, v in full.series.items()}
+    present = np.ones(config.samples, dtype=bool)
+    present[250:290] = False            # a stall inside the evaluation window (t >= 0.2 s) ...
+    present[-5:] = False                # ... and at the very end (the window stays that of 0.4 s)
+    for key in SERIES:
+        if key != "time":
+            series[key][~present] = math.nan
+    metrics = experiment_metrics(config, series, present)
+    t = series["time"][present]
+    expected = tracking_metrics(t, series["reference"][present], series["angle"][present],
+                                series["command"][present], config.plant.valve_limit, window_start=0.2)
+    assert {k: metrics[k] for k in expected} == expected
+    assert metrics["finite"] and metrics["samples_missing"] == 45 and metrics["samples"] == 200 - 45
+    assert metrics["phi_hat_final"] == [float(series[f"phi_hat_{i}"][-6]) for i in (1, 2, 3)]
+    assert experiment_metrics(config, full.series) == full.metrics      # no mask: as before
+    with pytest.raises(ValueError, match="no sample"):
+        experiment_metrics(config, series, np.zeros(config.samples, dtype=bool))

@@ -14,6 +14,7 @@ complete, so that what is compared is the recorder's pipeline, not the test's.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -274,24 +275,40 @@ def _assert_clean_exits(graph: Graph, codes: dict[str, int]) -> None:
                     pytrace=False)
 
 
+def _final_counters(graph: Graph, role: str) -> dict:
+    """The counters ``role``'s node logged at its (one) shutdown."""
+    lines = [line for line in graph.output(role).splitlines() if "final counters: " in line]
+    assert len(lines) == 1, f"{role} logged {len(lines)} final counters lines"
+    return json.loads(lines[0].split("final counters: ", 1)[1])
+
+
+def _missing(indices: list[int]) -> tuple[int, list[tuple[int, int]]]:
+    """Samples missing between the first and the last of the sorted sample ``indices``, and the gaps."""
+    gaps = [(a, b) for a, b in zip(indices, indices[1:]) if b != a + 1]
+    return sum(b - a - 1 for a, b in gaps), gaps
+
+
 def _assert_recording_complete(graph: Graph, probe: Probe, split_wall_ns: int | None = None) -> BagReader:
-    """The file reads back whole; every sample the plant published is in it, no gap; the valve
-    commands the probe saw are the recorded ones (per controller process: ``split_wall_ns`` is a
-    wall time between a killed controller's last command and its successor's first)."""
+    """The file reads back whole; every sample the plant published is in it: a gap only where the
+    plant skipped ticks in a stall of its process (never published; its final counters say how many);
+    the valve commands the probe saw are the recorded ones (per controller process: ``split_wall_ns``
+    is a wall time between a killed controller's last command and its successor's first)."""
     reader = BagReader(graph.bag)
     counts = reader.message_counts()
     assert reader.report.ok, reader.report.describe()
     ns = graph.ns
+    skipped = _final_counters(graph, "plant")["skipped"]
     measured = [_stamp_index(names.stamp_to_ns(m.header.stamp))
                 for m in _read(graph.bag, f"{ns}/{names.MEASURED_JOINT_STATES}", JointState)
                 if list(m.name) == [JOINT] and len(m.position) == 1 and not m.velocity   # the plant's own
                 and math.isfinite(m.position[0])]
-    gaps = [(a, b) for a, b in zip(measured, measured[1:]) if b != a + 1]
-    assert len(measured) > 500 and not gaps, f"the recording of measured_joint_states has gaps {gaps[:5]}"
+    missing, gaps = _missing(measured)
+    assert len(measured) > 500 and missing <= skipped, (
+        f"the recording of measured_joint_states misses {missing} samples, the plant skipped {skipped}: gaps {gaps[:5]}")
     truth = [names.decode_labelled(m) for m in _read(graph.bag, f"{ns}/{names.GROUND_TRUTH}", Float64MultiArray)]
     truth_k = [_stamp_index(int(d["stamp_sec"]) * 1_000_000_000 + int(d["stamp_nanosec"])) for d in truth]
-    gaps = [(a, b) for a, b in zip(truth_k, truth_k[1:]) if b != a + 1]
-    assert not gaps, f"the recording of ground truth has gaps {gaps[:5]}"
+    missing, gaps = _missing(truth_k)
+    assert missing <= skipped, f"the recording of ground truth misses {missing} samples, the plant skipped {skipped}"
     recorded = [(m.log_time, value.data) for m in BagReader(graph.bag).messages([f"{ns}/{names.VALVE_COMMAND}"])
                 if (value := _decode(m.data, Float64)) is not None]
     seen = probe.commands_by_wall_time()

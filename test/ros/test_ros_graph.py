@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from std_srvs.srv import Trigger
 from circhyd_ros.core.closed_loop import SERIES, ExperimentConfig, default_controller_parameters, simulate
 from circhyd_ros.core.params import FilterParameters, ReferenceParameters, SmcParameters
 from circhyd_ros.ros import interfaces as names
+from circhyd_ros.ros import plant_node
 from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.graph import run_graph
@@ -105,9 +107,11 @@ def test_realtime_graph_runs():
     config = ExperimentConfig(duration=0.5)
     result = run_graph(config, realtime=True)
     stats = result.metrics["ros_graph"]
-    assert stats["samples"] == 500
-    assert stats["answers"] >= 450                     # a loaded CI machine may be late now and then
-    assert np.isfinite(result["command"][:400]).all()
+    # A loaded machine may be late now and then, or stall past a tick: its sample is then skipped.
+    assert stats["samples"] + stats["skipped"] == 500 and stats["answers"] >= 450 and stats["lost"] == 0
+    command = result["command"]
+    assert np.count_nonzero(np.isnan(command)) == stats["skipped"] == result.metrics["samples_missing"]
+    assert np.isfinite(command[~np.isnan(result["angle"])]).all()
     # Same loop, only the command timing differs (measured arrival instead of the fixed delay).
     assert result.metrics["rms_error_deg"] <= 2.0 * simulate(config).metrics["rms_error_deg"] + 0.5
 
@@ -217,6 +221,60 @@ def test_lockstep_plant_ignores_use_sim_time_for_its_own_timers(ros):
     ros.add(ControllerNode, parameter_overrides=SIM_TIME)
     assert ros.spin_until(lambda: plant.finished, 10.0)
     assert plant.stats.answers == 50 and plant.stats.timeouts == 0
+
+
+def _plant_filter_and_a_mute_controller(ros):
+    """A lock-step plant (autostart) and a filter, and a valve_command writer that reads no
+    joint_states: the plant's own links are up, the filter -> controller link is not."""
+    plant = ros.add(PlantSimulator, max_samples=50, parameter_overrides=LOCKSTEP)
+    ros.add(AngleFilter, parameter_overrides=SIM_TIME)
+    ros.probe.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS)
+    assert ros.spin_until(plant.connected, 10.0)
+    return plant
+
+
+def test_lockstep_autostart_waits_for_the_filter_to_controller_link(ros, monkeypatch):
+    """Not only for a valve_command writer: else sample 0 can reach the filter before the
+    controller reads joint_states, and wait lockstep_timeout for its answer."""
+    monkeypatch.setattr(plant_node, "CHAIN_WAIT", 60.0)     # so that the test cannot pass on the fallback
+    plant = _plant_filter_and_a_mute_controller(ros)
+    ros.spin_for(0.5)
+    assert not plant.started and not plant.loop_visible()
+    ros.add(ControllerNode, parameter_overrides=SIM_TIME)
+    assert ros.spin_until(lambda: plant.finished, 10.0)
+    assert plant.loop_visible()
+    assert plant.stats.answers == 50 and plant.stats.timeouts == 0
+
+
+def test_lockstep_resends_sample_0_until_the_loop_answers_instead_of_timing_out(ros):
+    """Between processes the filter and the controller can match seconds after the plant saw
+    both: sample 0 goes out again (the filter answers it again) and the run still starts at 0."""
+    plant = ros.add(PlantSimulator, max_samples=50, autostart=False,
+                    parameter_overrides=LOCKSTEP + [Parameter("lockstep_timeout", value=0.2)])
+    ros.add(AngleFilter, parameter_overrides=SIM_TIME)
+    ros.probe.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS)     # no reader of joint_states
+    estimates: list[JointState] = []
+    ros.probe.create_subscription(JointState, names.JOINT_STATES, estimates.append, names.LOOP_QOS)
+    assert ros.spin_until(lambda: plant.connected(), 10.0)
+    plant.start()
+    ros.spin_for(0.9)                                          # well beyond lockstep_timeout
+    assert plant.stats.timeouts == 0 and plant.sample_index == 0
+    assert plant.health.events["start_resends"] >= 2 and len(estimates) >= 3
+    assert {names.stamp_to_ns(m.header.stamp) for m in estimates} == {0}
+    assert len({(m.position[0], m.velocity[0], m.effort[0]) for m in estimates}) == 1   # the same answer
+    ros.add(ControllerNode, parameter_overrides=SIM_TIME)       # the late joiner
+    assert ros.spin_until(lambda: plant.finished, 10.0)
+    assert plant.stats.answers == 50 and plant.stats.timeouts == 0 and plant.stats.extra == 0
+
+
+def test_lockstep_autostart_starts_without_the_link_after_chain_wait(ros, monkeypatch):
+    """A joint_states remapped where the plant cannot see it must not keep the loop from starting."""
+    monkeypatch.setattr(plant_node, "CHAIN_WAIT", 0.4)
+    plant = _plant_filter_and_a_mute_controller(ros)
+    connected_at = time.monotonic()
+    assert ros.spin_until(lambda: plant.started, 5.0)
+    assert time.monotonic() - connected_at >= 0.3        # waited (from its first check after connecting)
+    assert not plant.loop_visible()
 
 
 def _lockstep_graph_with_clock_probe(ros, plant_params: list[Parameter], max_samples: int):

@@ -30,6 +30,7 @@ from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.health import StampSequence, ThrottledLog, Watchdog, status_values
 from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters
+from circhyd_ros.ros import plant_node
 from circhyd_ros.ros.plant_node import LoopStatistics, PlantSimulator, SampleWindow
 
 JOINT = DEFAULT_JOINT_NAME
@@ -131,6 +132,26 @@ def test_filter_drops_each_kind_of_bad_reading_and_counts_it(ros):
     assert filt.health.rejected["stamp_repeated"] == 1 and filt.health.rejected["stamp_backwards"] == 1
     assert len(filt._pub.got) == 2 and filt.updates == 2
     assert filt.health.dropped == len(bad) + 2 and filt.health.rejected["internal_error"] == 0
+
+
+def test_filter_answers_a_resend_of_its_last_reading_with_the_same_estimate(ros):
+    """The lock-step plant re-sends sample 0 until the loop answers: the very bytes again get the
+    same estimate, the estimator does not move; a different reading with that stamp is dropped."""
+    filt = make_filter(ros)
+    for k, y in ((0, 0.1), (1, 0.2)):
+        filt._on_measurement(wire(reading(k, y)))
+    again = wire(reading(1, 0.2))
+    filt._on_measurement(again)
+    filt._on_measurement(again)
+    assert len(filt._pub.got) == 4 and filt._pub.got[1] == filt._pub.got[2] == filt._pub.got[3]
+    assert filt.health.events["resends_answered"] == 2 and filt.updates == 2 and filt.health.dropped == 0
+    filt._on_measurement(wire(reading(1, 0.3)))              # same stamp, another reading
+    assert filt.health.rejected["stamp_repeated"] == 1 and len(filt._pub.got) == 4
+    filt._on_measurement(wire(reading(2, 0.3)))
+    reference = TrackingFilter(1e-3, FilterParameters())
+    for y in (0.1, 0.2, 0.3):
+        want = reference.update(y)
+    assert filt._pub.got[-1] == ((want.angle,), (want.velocity,), (want.acceleration,))
 
 
 def test_filter_bridges_short_gaps_and_reinitialises_after_long_ones(ros):
@@ -830,3 +851,46 @@ def test_realtime_plant_starts_on_the_first_spin_not_in_its_constructor(ros):
     assert not plant.started
     assert ros.spin_until(lambda: plant.started and plant.sample_index >= 2, 5.0)
     assert not plant._start_timer.is_ready() and plant._start_timer.is_canceled()
+
+
+def _stall(ros, seconds: float) -> None:
+    """Block the executor for ``seconds`` once, from a callback (the plant misses its ticks)."""
+    def block() -> None:
+        timer.cancel()
+        time.sleep(seconds)
+    timer = ros.probe.create_timer(0.001, block)
+
+
+def test_realtime_plant_simulates_the_ticks_a_stall_skips(ros):
+    """The hardware does not stop when its simulator's process does: after a 60 ms stall the sample
+    index, the stamps and the physics' own time are back on the wall clock's sample grid, and the
+    samples of the skipped ticks were simulated (not published)."""
+    plant = ros.add(PlantSimulator)
+    ros.add(AngleFilter)
+    ros.add(ControllerNode)
+    stamps: list[int] = []
+    ros.probe.create_subscription(JointState, names.MEASURED_JOINT_STATES,
+                                  lambda m: stamps.append(names.stamp_to_ns(m.header.stamp)), names.LOOP_QOS)
+    assert ros.spin_until(lambda: len(stamps) >= 100, 10.0)
+    _stall(ros, 0.06)
+    assert ros.spin_until(lambda: plant.stats.skipped >= 50, 5.0)
+    ros.spin_for(0.1)
+    due = (time.monotonic_ns() - plant._tick_1_ns) / 1e6 + 1.0       # samples since sample 0, by the wall
+    assert abs(plant.sample_index - due) <= 10        # without the catch-up: about 60 behind
+    assert plant._plant.time == pytest.approx(plant.sample_index * 1e-3, abs=1.5e-3)
+    assert plant.stats.samples + plant.stats.skipped == plant.sample_index + 1 and plant.stats.paused == 0
+    assert plant.health.events["samples_skipped"] == plant.stats.skipped
+    gaps = [b - a for a, b in zip(stamps, stamps[1:]) if b - a > 1_000_000]
+    assert gaps and max(gaps) >= 50_000_000 and all(g % 1_000_000 == 0 for g in gaps)
+
+
+def test_realtime_plant_pauses_the_physics_beyond_max_catch_up(ros, monkeypatch):
+    monkeypatch.setattr(plant_node, "MAX_CATCH_UP", 0.01)           # 10 samples at most
+    plant = ros.add(PlantSimulator)
+    assert ros.spin_until(lambda: plant.sample_index >= 50, 10.0)
+    paused = plant.stats.paused
+    _stall(ros, 0.06)
+    assert ros.spin_until(lambda: plant.stats.paused >= paused + 40, 5.0)
+    ros.spin_for(0.05)
+    # the stamps jumped the whole stall, the physics 10 samples of it: it lags by the rest
+    assert plant.sample_index * 1e-3 - plant._plant.time == pytest.approx(plant.stats.paused * 1e-3, abs=1.5e-3)
