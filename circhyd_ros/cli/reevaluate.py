@@ -3,7 +3,9 @@
     reevaluate runs/case2/run.mcap --params-file retuned.yaml --output runs/case2_retuned
 
 Open loop and deterministic (pure core, no ROS graph): every ``measured_joint_states`` sample
-of the recording, in stamp order, goes through the angle filter and the controller built from
+of the recording, in stamp order, once (a lock-step start may have re-sent sample 0: the copies
+and the answers to them are left out, as the nodes answer a re-send without stepping), goes
+through the angle filter and the controller built from
 the parameter files (``--controller`` picks the law), exactly as the filter and controller nodes
 process it; the reference is sampled at k * sample_period from the first stamp as the
 controller node does.  With the recording's own parameters the recorded commands come out again.
@@ -117,6 +119,7 @@ def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: st
         raise ReevaluationError(f"{measured_ch.topic} holds no usable sample"
                                 + (f" of joint {joint!r}" if joint else ""))
     samples.sort(key=lambda s: s[0])                       # stable: equal stamps keep arrival order
+    samples = [s for i, s in enumerate(samples) if i == 0 or s[0] != samples[i - 1][0]]   # re-sends out
     probe = experiment_from_files(list(params_files), law=law)
     T = probe.timing.sample_period
     config = experiment_from_files(list(params_files), law=law, duration=len(samples) * T)
@@ -154,7 +157,12 @@ def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: st
         c.topic == namespace + "/" + COMMAND for c in reader.channels.values()) else None
     if command_ch is not None:
         dec = _decoder(command_ch)
-        values = [float(dec(m.data).data) for m in reader.messages(command_ch.topic)]
+        # Commands logged before sample 1 answer sample 0 (or its re-sent copies): the first only.
+        sample_1_log = samples[1][1] if n > 1 else math.inf
+        values = []
+        for i, m in enumerate(reader.messages(command_ch.topic)):
+            if i == 0 or m.log_time >= sample_1_log:
+                values.append(float(dec(m.data).data))
         if len(values) >= n:
             recorded = np.asarray(values[:n])
     angle, source = y.copy(), measured_ch.topic

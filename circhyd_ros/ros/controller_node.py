@@ -26,7 +26,10 @@ published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
 * bytes that are not a JointState: dropped (``malformed``);
 * no ``joint_name``: dropped (``joint_missing``); position, velocity and effort not one value per
   name: dropped (``arrays_mismatched``); a non-finite x1, x2 or x3: dropped (``non_finite``);
-* stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``); before
+* the very bytes of the last estimate it answered again (a re-send: the lock-step plant re-sends
+  sample 0 until the loop answers it): the same command is published again, nothing is updated
+  (``resends_answered``);
+* another stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``); before
   it: dropped (``stamp_backwards``), unless more than ``max_missed_samples`` consecutive estimates
   are: the source restarted, so the reference restarts from that stamp and the law is reset
   completely, phi_hat included (``restarts``);
@@ -71,8 +74,8 @@ from ..core.params import NODE_PARAMETER_GROUPS, ReferenceParameters, TimingPara
 from ..core.reference import trajectory_from_params
 from . import cdr
 from . import interfaces as names
-from .health import (LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state, matched,
-                     steady_clock, steady_ns)
+from .health import (LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
+                     matched, steady_clock, steady_ns)
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node, use_realtime_priority
@@ -83,7 +86,7 @@ NODE_NAME = "controller"
 REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
                   "internal_error")
 #: Other counted events.
-EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands")
+EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands", "resends_answered")
 
 
 class ControllerNode(LogsFinalCounters, Node):
@@ -102,6 +105,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self._origin_ns: int | None = None
         self._ramp_from_ns: int | None = None     # stamp of the first estimate after a watchdog trip
         self._last_command = 0.0
+        self._last_exchange = LastExchange()        # the last estimate answered and its command
         self.updates = 0
         self.published = {names.REFERENCE: 0, names.CONTROLLER_DIAGNOSTICS: 0}
         self._stamps = StampSequence(self._period_ns, self._local.max_missed_samples)
@@ -171,6 +175,7 @@ class ControllerNode(LogsFinalCounters, Node):
         changes = self._params.take_changes()
         if not changes:
             return
+        self._last_exchange.clear()           # a re-send now gets the new parameters' answer
         for cls, group in changes.items():
             if cls is ReferenceParameters:
                 self._trajectory = trajectory_from_params(group)
@@ -192,11 +197,14 @@ class ControllerNode(LogsFinalCounters, Node):
             self.controller.set_params(active)
 
     # -- loop ----------------------------------------------------------------------------
-    def _publish_command(self, u: float) -> None:
+    def _publish_command(self, u: float) -> bytes:
+        """Publish ``u`` (finite, within valve_limit); the serialized command."""
         limit = self._local.valve_limit
         u = min(max(u, -limit), limit) if math.isfinite(u) else 0.0      # belt and braces
         self._last_command = u
-        self._command_pub.publish(cdr.encode_float64(u))
+        data = cdr.encode_float64(u)
+        self._command_pub.publish(data)
+        return data
 
     def _on_state(self, data: bytes) -> None:
         """A serialized joint_states message."""
@@ -206,6 +214,7 @@ class ControllerNode(LogsFinalCounters, Node):
         except Exception as exc:     # the last line of defence: null the valve, restart the law
             self.health.reject("internal_error", f"{type(exc).__name__}: {exc}; 0 V published, law reset",
                                level="error")
+            self._last_exchange.clear()
             try:
                 self.controller.reset()
             finally:
@@ -216,6 +225,11 @@ class ControllerNode(LogsFinalCounters, Node):
     def _handle(self, data: bytes) -> None:
         self._apply_changes()
         health = self.health
+        again = self._last_exchange.answer(data)
+        if again is not None:                    # a re-send: the same answer again
+            self._command_pub.publish(again)
+            health.event("resends_answered")
+            return
         try:
             msg = self._codec.unpack(data)
         except cdr.MalformedMessage as exc:
@@ -255,7 +269,7 @@ class ControllerNode(LogsFinalCounters, Node):
             u = 0.0
         if self._ramp_from_ns is not None:
             u *= self._ramp_scale(stamp_ns)
-        self._publish_command(u)
+        self._last_exchange.remember(data, self._publish_command(u))
         u = self._last_command
         # Reference and diagnostics after the command (off the critical path), and only if read.
         if self.reference_readers:
@@ -291,6 +305,7 @@ class ControllerNode(LogsFinalCounters, Node):
                                       f"{self._local.estimate_timeout:g} s: publishing 0 V until estimates "
                                       f"return ({wd.trips} trip(s) so far)")
             if wd.tripped:
+                self._last_exchange.clear()
                 self._publish_command(0.0)
                 self.health.event("null_commands")
         except Exception as exc:     # pragma: no cover - defensive
@@ -298,6 +313,7 @@ class ControllerNode(LogsFinalCounters, Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.controller.reset()
+        self._last_exchange.clear()
         response.success = True
         response.message = f"{self.law}: adaptation, integrators and filters reset to their initial state"
         self.get_logger().info(response.message)

@@ -46,7 +46,7 @@ from ..core.differentiators import make_differentiator
 from ..core.params import FilterParameters, TimingParameters
 from . import cdr
 from . import interfaces as names
-from .health import LogsFinalCounters, NodeHealth, StampSequence, accept_joint_state, matched
+from .health import LastExchange, LogsFinalCounters, NodeHealth, StampSequence, accept_joint_state, matched
 from .node_parameters import ROS_NODE_PARAMETER_GROUPS, FilterNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node, use_realtime_priority
@@ -72,7 +72,7 @@ class AngleFilter(LogsFinalCounters, Node):
         self._estimator = make_differentiator(self._timing.sample_period, self._filter_params)
         self._stamps = StampSequence(names.period_ns(self._timing.sample_period), self._local.max_missed_samples)
         self._last_reading: float | None = None
-        self._last_exchange: tuple[bytes, bytes] | None = None     # (last accepted reading, its estimate)
+        self._last_exchange = LastExchange()        # the last reading answered and its estimate
         self.updates = 0
         self.health = NodeHealth(self, input_name=names.MEASURED_JOINT_STATES, reasons=REJECT_REASONS,
                                  events=EVENTS, warn_events=("reinit_gap", "reinit_restart"),
@@ -111,10 +111,13 @@ class AngleFilter(LogsFinalCounters, Node):
         self._estimator.reset()
         self._stamps.reset()
         self._last_reading = None
-        self._last_exchange = None
+        self._last_exchange.clear()
 
     def _apply_changes(self) -> None:
-        for cls, group in self._params.take_changes().items():
+        changes = self._params.take_changes()
+        if changes:
+            self._last_exchange.clear()       # a re-send now gets the new parameters' answer
+        for cls, group in changes.items():
             if cls is FilterParameters:
                 if group.method != self._filter_params.method:
                     self._estimator = make_differentiator(self._timing.sample_period, group)
@@ -145,8 +148,9 @@ class AngleFilter(LogsFinalCounters, Node):
     def _handle(self, data: bytes) -> None:
         self._apply_changes()
         health = self.health
-        if self._last_exchange is not None and data == self._last_exchange[0]:
-            self._pub.publish(self._last_exchange[1])           # a re-send: the same answer again
+        again = self._last_exchange.answer(data)
+        if again is not None:                                # a re-send: the same answer again
+            self._pub.publish(again)
             health.event("resends_answered")
             return
         try:
@@ -187,7 +191,7 @@ class AngleFilter(LogsFinalCounters, Node):
         # x3 goes in effort: an acceleration in rad/s^2, not a torque.
         out = self._estimate_codec.pack(msg.sec, msg.nanosec, msg.frame_id, (est.angle, est.velocity, est.acceleration))
         self._pub.publish(out)
-        self._last_exchange = (bytes(data), out)
+        self._last_exchange.remember(data, out)
         self.updates += 1
 
 

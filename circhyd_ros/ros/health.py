@@ -11,6 +11,9 @@
 * :class:`StampSequence`: classifies each stamp against the last accepted one, in sample periods
   (``next``, ``gap`` of up to ``max_missed`` missed samples, ``jump`` beyond, ``repeat``,
   ``backwards``, ``restart`` after more than ``max_missed`` consecutive backwards stamps).
+* :class:`LastExchange`: the last input a node answered and its answer, serialized: a
+  byte-identical re-send of that input (the lock-step plant re-sends sample 0 until the loop
+  answers it) gets the same answer again and changes nothing.
 * :class:`NodeHealth`: the counters of one node (rejected inputs by reason, events, inputs
   handled, missed deadlines) and its ``diagnostic_msgs/DiagnosticArray`` on the absolute topic
   ``/diagnostics`` (the ROS convention, so that aggregators see every node), one status named
@@ -210,6 +213,30 @@ class StampSequence:
         self.last_ns = stamp_ns
         self._backwards_run = 0
         return verdict, missed
+
+
+class LastExchange:
+    """The last input a node answered and its answer, both serialized (see the module docstring).
+
+    Forgotten (:meth:`clear`) whenever what the answer depends on changes: a parameter change, a
+    reset, an internal error.
+    """
+
+    __slots__ = ("_input", "_output")
+
+    def __init__(self) -> None:
+        self._input: bytes | None = None
+        self._output: bytes | None = None
+
+    def clear(self) -> None:
+        self._input = self._output = None
+
+    def remember(self, data: bytes, answer: bytes) -> None:
+        self._input, self._output = data, answer
+
+    def answer(self, data: bytes) -> bytes | None:
+        """The answer to ``data`` if it is a re-send of the last input, else None."""
+        return self._output if self._input is not None and data == self._input else None
 
 
 def _format(value) -> str:

@@ -39,8 +39,11 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   whether two of them matched: between processes the filter and the controller may discover each
   other seconds later than the plant sees both.  So until the loop has answered once, sample 0
   goes out again every :data:`START_RESEND` s (the same bytes; the filter answers a re-send with
-  the same estimate) instead of timing out, and the run starts at t = 0 whenever the loop is up
-  (``start_resends``); ``lockstep_timeout`` counts from the first answer on.
+  the same estimate, the controller with the same command) instead of timing out, and the run
+  starts at t = 0 whenever the loop is up (``start_resends``, logged as a warning once the wait
+  exceeds ``lockstep_timeout``, which counts from the first answer on).  After the first answer
+  to a re-sent sample 0, sample 1 waits :data:`START_RESEND` s for the answers to the other
+  copies (counted in ``extra``), so that none is taken as the answer to sample 1.
 
 ``valve_command`` is taken and ``measured_joint_states``, ``plant/ground_truth`` and ``/clock``
 published as serialized bytes (:mod:`.cdr`; ordinary messages on the wire).
@@ -181,7 +184,8 @@ class PlantSimulator(LogsFinalCounters, Node):
     Parameters
     ----------
     autostart:
-        Start the loop on the first spin (real time) or once connected (lock-step).  False leaves
+        Start the loop on the first spin (real time) or once the loop is up (lock-step: see the
+        module docstring).  False leaves
         it to :meth:`start` (the in-process graph starts after discovery).
     max_samples:
         Stop at sample index ``max_samples``: after publishing that many samples, less those of
@@ -225,7 +229,9 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._origin_ns = 0            # stamp of sample 0
         self._awaiting = False         # the last published sample has no answer yet
         self._published_ns = 0         # monotonic instant of the last publication
+        self._sample_0_ns = 0          # monotonic instant of the start (sample 0's first publication)
         self._measured_bytes = b""     # the last sample published on measured_joint_states, serialized
+        self._settle_until_ns = 0      # lock-step, after re-sends of sample 0: sample 1 waits until then
         self._tick_ns = 0              # monotonic instant of the last tick (real time)
         self._tick_1_ns = 0            # monotonic instant tick 1 (sample 1) is due, on the timer's grid
         self._sample_ns = 0            # monotonic instant of the current sample, on that grid
@@ -320,8 +326,7 @@ class PlantSimulator(LogsFinalCounters, Node):
                 f"lock-step: a filter reads {names.MEASURED_JOINT_STATES} and a controller writes "
                 f"{names.VALVE_COMMAND}, but after {CHAIN_WAIT:g} s the graph still shows no node passing "
                 f"{self.resolve_topic_name(names.JOINT_STATES)} from one to the other (remapped on those nodes "
-                "only?): starting anyway; if the controller is not connected yet, sample 0 waits for "
-                "lockstep_timeout")
+                "only?): starting anyway (sample 0 goes out again until the loop answers it)")
             return True
         return False
 
@@ -338,7 +343,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         self._k = 0
         # Stamps: sim time from 0 in lock-step; the node's ROS time at the start otherwise.
         self._origin_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
-        self._tick_ns = time.monotonic_ns()
+        self._tick_ns = self._sample_0_ns = time.monotonic_ns()
         self.truth_readers.refresh()
         self._publish_sample()
         if not self.lockstep:
@@ -470,8 +475,13 @@ class PlantSimulator(LogsFinalCounters, Node):
         self.stats.latency_ns.append(now - self._published_ns)
         if self.lockstep:
             self._advance(u, self._timing.computation_delay)
-            self._k += 1
-            self._publish_sample()
+            if self._k == 0 and self.health.events["start_resends"]:
+                # Answers to the copies of sample 0 may still come: sample 1 waits for them (they
+                # are then counted as commands beyond one per sample, not taken as its answer).
+                self._settle_until_ns = now + round(START_RESEND * 1e9)
+            else:
+                self._k += 1
+                self._publish_sample()
         else:
             # Integrate the sample now that its input is known; the next tick only publishes.
             delay = min(max((now - self._sample_ns) * 1e-9, 0.0), self._timing.sample_period)
@@ -545,6 +555,12 @@ class PlantSimulator(LogsFinalCounters, Node):
                 self.start()
             return
         self._apply_changes()         # a plant waiting for a command is between two samples
+        if self._settle_until_ns:
+            if time.monotonic_ns() >= self._settle_until_ns:
+                self._settle_until_ns = 0
+                self._k += 1
+                self._publish_sample()
+            return
         if self._awaiting and not self.finished:
             waited = (time.monotonic_ns() - self._published_ns) * 1e-9
             if self.stats.answers == 0 and self._k == 0:
@@ -566,11 +582,18 @@ class PlantSimulator(LogsFinalCounters, Node):
         """Lock-step, before the first answer: sample 0 again, the same bytes (the filter answers a
         re-send with the same estimate). A late joiner of the loop (a controller whose reader had
         not matched the filter's writer yet) then still gets it, and the run starts at t = 0."""
+        now = time.monotonic_ns()
+        waited = (now - self._sample_0_ns) * 1e-9
+        if waited <= self._local.lockstep_timeout:
+            level, why = "info", "filter and controller not matched yet?"
+        else:             # by now a mismatch is unlikely: the filter or the controller drops it?
+            level, why = "warning", ("see the filter's and the controller's rejected.* counters on /diagnostics "
+                                     "(joint_name, position limits)")
         self.health.event("start_resends", detail=(
-            f"lock-step: no answer to sample 0 within {START_RESEND:g} s (filter or controller not matched "
-            f"yet?): sample 0 sent again, every {START_RESEND:g} s until the loop answers; lockstep_timeout "
-            "counts from the first answer on"), level="info")
-        self._published_ns = time.monotonic_ns()
+            f"lock-step: no answer to sample 0 for {waited:.2f} s ({why}): sample 0 sent again, every "
+            f"{START_RESEND:g} s until the loop answers; lockstep_timeout counts from the first answer on"),
+            level=level)
+        self._published_ns = now
         self._measured_pub.publish(self._measured_bytes)
 
     def _diagnostic_values(self) -> dict[str, object]:

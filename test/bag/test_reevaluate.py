@@ -21,11 +21,10 @@ NS = "/run"
 TRUTH_FIELDS = ("stamp_sec", "stamp_nanosec", "angle")
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory):
-    """A simulated run written as the graph's topics (what a recorded lock-step run holds)."""
-    result = simulate(ExperimentConfig(duration=1.5))
-    path = tmp_path_factory.mktemp("rec") / "run.mcap"
+def write_recording(path, result, resends: int = 0) -> None:
+    """``result`` written as the graph's topics (what a recorded lock-step run holds); with
+    ``resends``, sample 0 and its answer as often again before sample 1 (a lock-step start that
+    re-sent sample 0 until the loop answered it)."""
     T = result.config.timing.sample_period
     with McapBagWriter(path, chunk_size=32 * 1024) as w:
         m = w.add_topic(f"{NS}/measured_joint_states", "sensor_msgs/msg/JointState")
@@ -36,11 +35,24 @@ def recording(tmp_path_factory):
             ns = int(round(k * T * 1e9))
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
             lt = 5_000_000_000 + ns
-            w.write(m, serialize_message(JointState(header=Header(stamp=stamp), name=["hip"],
-                                                    position=[float(result["measured_angle"][k])])), lt)
+            measured = serialize_message(JointState(header=Header(stamp=stamp), name=["hip"],
+                                                    position=[float(result["measured_angle"][k])]))
+            w.write(m, measured, lt)
             w.write(g, serialize_message(Float64MultiArray(layout=layout, data=[
                 float(stamp.sec), float(stamp.nanosec), float(result["angle"][k])])), lt + 1)
-            w.write(c, serialize_message(Float64(data=float(result["command"][k]))), lt + 100_000)
+            command = serialize_message(Float64(data=float(result["command"][k])))
+            w.write(c, command, lt + 100_000)
+            for j in range(1, resends + 1 if k == 0 else 1):
+                w.write(m, measured, lt + j * 200_000)
+                w.write(c, command, lt + j * 200_000 + 100_000)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A simulated run written as the graph's topics (what a recorded lock-step run holds)."""
+    result = simulate(ExperimentConfig(duration=1.5))
+    path = tmp_path_factory.mktemp("rec") / "run.mcap"
+    write_recording(path, result)
     return path, result
 
 
@@ -53,6 +65,16 @@ def test_same_parameters_reproduce_the_recorded_commands(recording):
     assert result.metrics["reevaluated"] == result.metrics["recorded"]
     for key in ("rms_error_deg", "max_abs_error_deg", "rms_u_v", "chattering_v_per_step"):
         assert result.metrics["reevaluated"][key] == pytest.approx(sim.metrics[key], rel=1e-12, abs=1e-15)
+
+
+def test_a_resent_sample_0_and_its_answers_count_once(recording, tmp_path):
+    _, sim = recording
+    path = tmp_path / "resent.mcap"
+    write_recording(path, sim, resends=3)
+    result, _ = cli.reevaluate(path, [])
+    assert np.array_equal(result.command, sim["command"])            # stepped once per sample
+    assert result.metrics["command_difference_max_v"] == 0.0           # the recorded answers matched by order
+    assert result.metrics["reevaluated"] == result.metrics["recorded"]
 
 
 def test_cli_writes_new_commands_beside_the_old_ones(recording, tmp_path, capsys):

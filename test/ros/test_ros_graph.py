@@ -246,6 +246,24 @@ def test_lockstep_autostart_waits_for_the_filter_to_controller_link(ros, monkeyp
     assert plant.stats.answers == 50 and plant.stats.timeouts == 0
 
 
+def _truth_probe(ros, plant) -> dict[int, float]:
+    """The plant's true angle by sample index, filled by a probe matched to plant/ground_truth."""
+    angles: dict[int, float] = {}
+
+    def on_truth(msg) -> None:
+        d = names.decode_labelled(msg)
+        angles[round((int(d["stamp_sec"]) * 1_000_000_000 + int(d["stamp_nanosec"])) / 1e6)] = d["angle"]
+    ros.probe.create_subscription(Float64MultiArray, names.GROUND_TRUTH, on_truth, names.LOOP_QOS)
+    assert ros.spin_until(lambda: plant._truth_pub.get_subscription_count() > 0, 10.0)
+    return angles
+
+
+def _assert_reproduces_the_pure_core(angles: dict[int, float], samples: int) -> None:
+    core = simulate(ExperimentConfig(duration=samples * 1e-3))
+    assert sorted(angles) == list(range(samples))
+    np.testing.assert_allclose([angles[k] for k in range(samples)], core["angle"], rtol=1e-12, atol=1e-15)
+
+
 def test_lockstep_resends_sample_0_until_the_loop_answers_instead_of_timing_out(ros):
     """Between processes the filter and the controller can match seconds after the plant saw
     both: sample 0 goes out again (the filter answers it again) and the run still starts at 0."""
@@ -255,6 +273,7 @@ def test_lockstep_resends_sample_0_until_the_loop_answers_instead_of_timing_out(
     ros.probe.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS)     # no reader of joint_states
     estimates: list[JointState] = []
     ros.probe.create_subscription(JointState, names.JOINT_STATES, estimates.append, names.LOOP_QOS)
+    angles = _truth_probe(ros, plant)
     assert ros.spin_until(lambda: plant.connected(), 10.0)
     plant.start()
     ros.spin_for(0.9)                                          # well beyond lockstep_timeout
@@ -264,7 +283,47 @@ def test_lockstep_resends_sample_0_until_the_loop_answers_instead_of_timing_out(
     assert len({(m.position[0], m.velocity[0], m.effort[0]) for m in estimates}) == 1   # the same answer
     ros.add(ControllerNode, parameter_overrides=SIM_TIME)       # the late joiner
     assert ros.spin_until(lambda: plant.finished, 10.0)
+    ros.spin_for(0.3)                                          # an answer to a stray copy would come by now
     assert plant.stats.answers == 50 and plant.stats.timeouts == 0 and plant.stats.extra == 0
+    _assert_reproduces_the_pure_core(angles, 50)
+
+
+@pytest.mark.parametrize("first_answer", ["lost", "late"])
+def test_lockstep_start_survives_a_lost_or_late_first_answer(ros, first_answer):
+    """The controller's answer to sample 0 never reaches the plant, or only 0.4 s later: the re-sent
+    sample 0 gets the same estimate and the same command again (from their caches); a late
+    original is not taken as an answer to a later sample; the run is the pure core's (long enough
+    that the late original comes while it runs)."""
+    samples = 2000
+    plant = ros.add(PlantSimulator, max_samples=samples, autostart=False, parameter_overrides=LOCKSTEP)
+    filt = ros.add(AngleFilter, parameter_overrides=SIM_TIME)
+    ctrl = ros.add(ControllerNode, parameter_overrides=SIM_TIME)
+    publish, held = ctrl._command_pub.publish, []
+
+    def deliver_late() -> None:
+        late.cancel()
+        publish(held[0])
+
+    def first_held(data) -> None:
+        if held:
+            publish(data)
+            return
+        held.append(data)                   # the first answer: lost, or sent 0.4 s late
+        if first_answer == "late":
+            nonlocal late
+            late = ros.probe.create_timer(0.4, deliver_late)
+    late = None
+    ctrl._command_pub.publish = first_held
+    angles = _truth_probe(ros, plant)
+    assert ros.spin_until(lambda: plant.connected() and ctrl.connected() and filt.subscribers() >= 1, 10.0)
+    plant.start()
+    assert ros.spin_until(lambda: plant.finished, 10.0)
+    ros.spin_for(0.3)
+    assert held and plant.health.events["start_resends"] >= 1 and plant.stats.timeouts == 0
+    assert filt.health.events["resends_answered"] >= 1 and ctrl.health.events["resends_answered"] >= 1
+    assert ctrl.health.rejected.get("stamp_repeated", 0) == 0
+    assert plant.stats.answers == samples and plant.stats.extra == (1 if first_answer == "late" else 0)
+    _assert_reproduces_the_pure_core(angles, samples)
 
 
 def test_lockstep_autostart_starts_without_the_link_after_chain_wait(ros, monkeypatch):

@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from circhyd_ros.core.controllers import Pid
 from circhyd_ros.core.differentiators import TrackingFilter
@@ -152,6 +153,27 @@ def test_filter_answers_a_resend_of_its_last_reading_with_the_same_estimate(ros)
     for y in (0.1, 0.2, 0.3):
         want = reference.update(y)
     assert filt._pub.got[-1] == ((want.angle,), (want.velocity,), (want.acceleration,))
+    last = wire(reading(2, 0.3))
+    [result] = ros.set_parameters(filt, position_max=0.25)      # the cached answer no longer holds
+    assert result.successful
+    filt._on_measurement(last)
+    assert len(filt._pub.got) == 5 and filt.health.rejected["out_of_range"] == 1     # checked anew
+
+
+def test_controller_answers_a_resend_of_its_last_estimate_with_the_same_command(ros):
+    ctrl = make_controller(ros)
+    for k in range(3):
+        ctrl._on_state(wire(estimate(k, 0.01 * k)))
+    again = wire(estimate(2, 0.02))
+    ctrl._on_state(again)
+    got = ctrl._command_pub.got
+    assert len(got) == 4 and got[3] == got[2] and ctrl.updates == 3
+    assert ctrl.health.events["resends_answered"] == 1 and ctrl.health.dropped == 0
+    ctrl._on_state(wire(estimate(2, 0.05)))                  # same stamp, another estimate: dropped
+    assert ctrl.health.rejected["stamp_repeated"] == 1 and len(got) == 4
+    ctrl._on_reset(Trigger.Request(), Trigger.Response())
+    ctrl._on_state(again)                                     # after a reset: no cached answer
+    assert ctrl.health.rejected["stamp_repeated"] == 2 and len(got) == 4
 
 
 def test_filter_bridges_short_gaps_and_reinitialises_after_long_ones(ros):
