@@ -18,8 +18,8 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   hardware would have moved on, with the command held, but never published (``samples_skipped``):
   the next tick publishes the sample of its own time, and the filter and controller see a gap in
   the stamps (beyond their ``max_missed_samples`` the filter re-initialises its estimator and the
-  controller clears the law's memory).  At most :data:`MAX_CATCH_UP` s of skipped samples are simulated at once; the
-  physics pauses for the rest of a longer stall (logged).
+  controller clears the law's memory).  At most :data:`MAX_CATCH_UP` s of skipped samples are
+  simulated at once; the physics pauses for the rest of a longer stall (logged).
 * Lock-step (``lockstep: true``): sample k+1 is computed only when the command answering k has
   arrived, applied at t_k + timing.computation_delay exactly as the pure core does; stamps are
   k * sample_period from 0 and ``/clock`` is published before every sample whose time is a multiple

@@ -304,7 +304,8 @@ def _assert_recording_complete(graph: Graph, probe: Probe, split_wall_ns: int | 
                 and math.isfinite(m.position[0])]
     missing, gaps = _missing(measured)
     assert len(measured) > 500 and missing <= skipped, (
-        f"the recording of measured_joint_states misses {missing} samples, the plant skipped {skipped}: gaps {gaps[:5]}")
+        f"the recording of measured_joint_states misses {missing} samples, the plant skipped {skipped}: "
+        f"gaps {gaps[:5]}")
     truth = [names.decode_labelled(m) for m in _read(graph.bag, f"{ns}/{names.GROUND_TRUTH}", Float64MultiArray)]
     truth_k = [_stamp_index(int(d["stamp_sec"]) * 1_000_000_000 + int(d["stamp_nanosec"])) for d in truth]
     missing, gaps = _missing(truth_k)
