@@ -2,7 +2,7 @@
 # python -m circhyd_ros.cli.write_defaults config/defaults.yaml (do not edit by hand).
 # Load with: ros2 run circhyd_ros <node> --ros-args --params-file config/defaults.yaml
 # or: run_experiment --params-file config/defaults.yaml
-plant_sim:
+/**/plant_sim:
   ros__parameters:
     joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
     lockstep: false  # Lock-step simulated time: advance one sample only when the command answering the last one has arrived, apply it at sample time + timing.computation_delay and publish /clock (the other nodes then use use_sim_time). false: wall-clock timer, command applied from its measured arrival
@@ -15,7 +15,7 @@ plant_sim:
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
-      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller declare it so that one timing.* block fits all three nodes [s]
     plant:
       supply_pressure: 4000000.0  # Supply pressure P_s (Table 2) [Pa]
       tank_pressure: 0.0  # Return line pressure P_t (zero in the paper) [Pa]
@@ -60,7 +60,7 @@ plant_sim:
       range_max: 3.141592653589793  # Highest angle the sensor reads [rad]
       noise_std: 5.0e-05  # Standard deviation of white sensor noise before quantization [rad]
       seed: 1  # Seed of the sensor noise generator
-angle_filter:
+/**/angle_filter:
   ros__parameters:
     joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
     max_missed_samples: 5  # Stamp checks of the input: a stamp up to this many missed samples after the last accepted one is a gap that is bridged (the missed readings interpolated linearly, the estimator advanced once per sample); a longer jump re-initialises the estimator; a stamp repeating the last (within half a sample period) or earlier than it is dropped, unless more than this many consecutive messages are earlier (the source restarted: the estimator is re-initialised) [samples]
@@ -70,13 +70,13 @@ angle_filter:
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
-      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller declare it so that one timing.* block fits all three nodes [s]
     filter:
       method: tracking  # tracking: linear third-order tracking filter; levant: robust exact differentiator
       bandwidth_hz: 90.0  # Tracking filter: its three poles at this frequency [Hz]
       levant_lipschitz: 30.0  # Levant differentiator: bound L on the third derivative of the angle [rad/s^3]
       levant_substeps: 10  # Levant differentiator: Euler sub-steps per sample
-controller:
+/**/controller:
   ros__parameters:
     law: afsmc  # Control law: afsmc (25), asmc (16), smc (exponential reaching), pid
     joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
@@ -88,7 +88,7 @@ controller:
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
-      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival) [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller declare it so that one timing.* block fits all three nodes [s]
     reference:
       kind: sine  # sine: the paper's 20 deg sin(pi t / 2); step: smooth step; gait: hip gait-like periodic; sines: sum of sines
       amplitude_deg: 20.0  # sine: amplitude [deg]

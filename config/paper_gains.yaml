@@ -8,7 +8,7 @@
 # the characteristic polynomial's x3 coefficient phi_3 - phi_hat_3 + phi_1 c2 + k_s is negative.
 # The paper gives one k_s (3e-5) and a normalized fuzzy output in [0, 1]: k_fs = 3e-5 * output.
 # It gives no boundary layer sigma: the tuned default is kept.
-controller:
+/**/controller:
   ros__parameters:
     afsmc:
       c1: 38000.0

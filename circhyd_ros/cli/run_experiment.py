@@ -3,7 +3,10 @@
     run_experiment --controller afsmc --payload-kg 10 --duration 40 --output runs/case2
 
 ``--engine core`` runs the pure-core simulation; ``--engine ros`` runs the plant, filter and
-controller nodes in one process (lock-step by default, ``--realtime`` for wall clock).
+controller nodes in one process (lock-step by default, ``--realtime`` for wall clock).  Both take
+the parameter files' physical, sensor, filter, timing, reference and controller values; the ROS
+engine also gives each node its own parameters from them (watchdog timeouts, ``clock_period``,
+``joint_name``...), which the pure core has no use for.
 """
 from __future__ import annotations
 
@@ -15,12 +18,12 @@ import time
 from pathlib import Path
 
 from circhyd_ros.core.closed_loop import SimulationResult, simulate
-from circhyd_ros.core.config_files import experiment_from_files
+from circhyd_ros.core.config_files import experiment_from_files, load_groups, set_values
 from circhyd_ros.core.controllers import CONTROLLERS
 from circhyd_ros.core.metrics import METRIC_ROWS
-from circhyd_ros.core.params import ParameterError
+from circhyd_ros.core.params import ParameterError, ParameterGroup
 
-
+NODES = ("plant_sim", "angle_filter", "controller")
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="run_experiment", description=__doc__.splitlines()[0],
@@ -50,7 +53,29 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--payload-kg must be a non-negative number")
     if args.realtime and args.engine != "ros":
         parser.error("--realtime needs --engine ros")
+    if args.engine == "ros" and args.plant_model != "nonlinear":
+        parser.error("--engine ros simulates the nonlinear plant only: use --engine core for --plant-model reduced")
     return args
+
+
+def node_parameters(paths: list[Path], plant_valve_limit: float) -> dict[str, ParameterGroup]:
+    """Each node's own parameters from the parameter files, for ``--engine ros`` (watchdog
+    timeouts, clock_period, joint_name...; the pure core has no nodes and no use for them).
+
+    The experiment sets the plant's lockstep (``--realtime``) and the controller's law
+    (``--controller``, else the file's); a controller valve_limit other than the plant's
+    plant.valve_limit, or joint names that differ, are errors: one valve, one joint.
+    """
+    groups = {node: load_groups(paths, node)[""] for node in NODES}
+    limit = set_values(paths, "controller")[""].get("valve_limit")
+    if limit is not None and float(limit) != plant_valve_limit:
+        raise ParameterError(f"controller valve_limit ({float(limit):g} V) differs from plant_sim "
+                             f"plant.valve_limit ({plant_valve_limit:g} V): an experiment has one valve and one "
+                             "limit, set plant.valve_limit")
+    joints = {node: g.joint_name for node, g in groups.items()}
+    if len(set(joints.values())) != 1:
+        raise ParameterError(f"joint_name must be the same for the three nodes (got {joints})")
+    return groups
 
 
 class Progress:
@@ -109,10 +134,11 @@ def resolve_params_file(name: str) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    paths = [resolve_params_file(f) for f in args.params_file]
     try:
-        config = experiment_from_files([resolve_params_file(f) for f in args.params_file], duration=args.duration, law=args.controller,
-                                       payload_kg=args.payload_kg, seed=args.seed,
-                                       plant_model=args.plant_model)
+        config = experiment_from_files(paths, duration=args.duration, law=args.controller, payload_kg=args.payload_kg,
+                                       seed=args.seed, plant_model=args.plant_model)
+        local = node_parameters(paths, config.plant.valve_limit) if args.engine == "ros" else None
     except (ParameterError, ValueError) as exc:
         print(f"run_experiment: {exc}", file=sys.stderr)
         return 2
@@ -137,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from circhyd_ros.ros.graph import run_graph
             result = run_graph(config, realtime=args.realtime, progress=progress, record_dir=args.output,
-                               compression=args.compression)
+                               compression=args.compression, node_parameters=local)
     except KeyboardInterrupt:
         print("run_experiment: interrupted", file=sys.stderr)
         return 130

@@ -1,8 +1,11 @@
 """ROS-style parameter YAML files (``node: ros__parameters: ...``) read without rclpy.
 
 The same files load into the ROS nodes (``--ros-args --params-file``) and into the pure-core
-engine of ``run_experiment``.  Keys may name a node (``controller``, ``/left_hip/controller``)
-or all nodes (``/**``); nested mappings are flattened with dots as rcl does.
+engine of ``run_experiment``.  Keys may name a node (``/**/controller``, ``/left_hip/controller``)
+or all nodes (``/**``); nested mappings are flattened with dots as rcl does.  rcl takes a bare
+``controller`` for ``/controller``, the node in the root namespace only, so the files in
+``config/`` write ``/**/controller``: they then hold in any namespace (``-r __ns:=/left_hip``).
+This reader matches a key by the node name it ends with, whatever the namespace.
 """
 from __future__ import annotations
 
@@ -97,13 +100,22 @@ def split_groups(node: str, values: Mapping[str, Any], *, strict: bool = True,
     return out
 
 
-def load_groups(paths: list[str | Path], node: str) -> dict[str, ParameterGroup]:
-    """Validated parameter groups of ``node`` from parameter files (defaults where unset)."""
+def _read_all(paths: list[str | Path]) -> dict[str, dict[str, Any]]:
     files: dict[str, dict[str, Any]] = {}
     for path in paths:
         for key, values in read_parameter_file(path).items():
             files.setdefault(key, {}).update(values)
-    values = node_values(files, node)
+    return files
+
+
+def set_values(paths: list[str | Path], node: str) -> dict[str, dict[str, Any]]:
+    """The values parameter files set for ``node``, by group prefix (``""``: the node's own)."""
+    return split_groups(node, node_values(_read_all(paths), node))
+
+
+def load_groups(paths: list[str | Path], node: str) -> dict[str, ParameterGroup]:
+    """Validated parameter groups of ``node`` from parameter files (defaults where unset)."""
+    values = node_values(_read_all(paths), node)
     result = {}
     for prefix, changes in split_groups(node, values).items():
         cls = NODE_PARAMETER_GROUPS[node][prefix]
@@ -161,7 +173,7 @@ def defaults_document(header: str = "") -> str:
     """A parameter file holding every node's defaults, each line commented with its description."""
     lines = [f"# {line}".rstrip() for line in header.splitlines()]
     for node, groups in NODE_PARAMETER_GROUPS.items():
-        lines += [f"{node}:", "  ros__parameters:"]
+        lines += [f"/**/{node}:", "  ros__parameters:"]     # the node in any namespace
         for prefix, cls in groups.items():
             indent = "    "
             if prefix:

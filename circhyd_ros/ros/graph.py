@@ -14,7 +14,7 @@ import itertools
 import math
 import os
 import time
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 import rclpy
@@ -32,7 +32,8 @@ from . import cdr
 from . import interfaces as names
 from .controller_node import ControllerNode
 from .filter_node import AngleFilter
-from .node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters, PlantNodeParameters
+from .node_parameters import (DEFAULT_JOINT_NAME, ControllerNodeParameters, FilterNodeParameters,
+                              PlantNodeParameters)
 from .parameters import parameter_overrides
 from .plant_node import PlantSimulator
 from .runtime import freeze_startup_objects, make_executor, spin_for, spin_until
@@ -59,15 +60,27 @@ _TRUTH = names.GROUND_TRUTH_FIELDS[2:]
 _DIAG = names.DIAGNOSTIC_FIELDS[2:]
 
 
-def node_overrides(config: ExperimentConfig, *, lockstep: bool) -> dict[str, list[Parameter]]:
-    """parameter_overrides for plant_sim, angle_filter and controller from ``config``."""
+def node_overrides(config: ExperimentConfig, *, lockstep: bool,
+                   node_parameters: Mapping[str, ParameterGroup] | None = None) -> dict[str, list[Parameter]]:
+    """parameter_overrides for plant_sim, angle_filter and controller from ``config``.
+
+    ``node_parameters``: each node's own group (``PlantNodeParameters``... by node name, e.g. from
+    parameter files), defaults where missing; the experiment decides the plant's ``lockstep``, the
+    controller's ``law`` and its ``valve_limit`` (the plant's: one valve, one limit).
+    """
+    local = dict(node_parameters or {})
     groups: dict[str, dict[str, ParameterGroup]] = {
         "plant_sim": {"timing": config.timing, "plant": config.plant, "sensor": config.sensor,
-                      "": PlantNodeParameters(lockstep=lockstep)},
-        "angle_filter": {"timing": config.timing, "filter": config.filter},
+                      "": local.get("plant_sim", PlantNodeParameters()).updated({"lockstep": lockstep})},
+        "angle_filter": {"timing": config.timing, "filter": config.filter,
+                         "": local.get("angle_filter", FilterNodeParameters())},
         "controller": {"timing": config.timing, "reference": config.reference,
-                       "": ControllerNodeParameters(law=config.law, valve_limit=config.plant.valve_limit)},
+                       "": local.get("controller", ControllerNodeParameters()).updated(
+                           {"law": config.law, "valve_limit": config.plant.valve_limit})},
     }
+    joints = {node: g[""].joint_name for node, g in groups.items()}
+    if len(set(joints.values())) != 1:
+        raise ValueError(f"joint_name must be the same for the three nodes (got {joints})")
     for prefix, cls in NODE_PARAMETER_GROUPS["controller"].items():
         if prefix in CONTROLLERS:
             params = config.controllers.get(prefix)
@@ -219,7 +232,8 @@ def recording_summary(summary) -> dict:
 
 def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str = "events",
               progress: Callable[[float], None] | None = None, context: Context | None = None,
-              namespace: str | None = None, record_dir=None, compression: str = "none") -> SimulationResult:
+              namespace: str | None = None, record_dir=None, compression: str = "none",
+              node_parameters: Mapping[str, ParameterGroup] | None = None) -> SimulationResult:
     """Run ``config`` through the ROS graph in this process; the same result as ``simulate``.
 
     Parameters
@@ -245,6 +259,9 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         ``recording``: per-topic counts, drops, bytes.
     compression:
         Chunk compression of the recording: none, zstd or lz4.
+    node_parameters:
+        Each node's own parameters (watchdog timeouts, ``clock_period``, ``joint_name``...) by
+        node name: see :func:`node_overrides`.
 
     In real time the metrics also hold ``ros_graph``: the plant's loop statistics (``skipped``:
     samples of ticks a stall made the plant miss, never published; ``lost``: published samples
@@ -264,7 +281,8 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         namespace = f"/circhyd_graph_{os.getpid()}_{next(_run_ids)}"
     n = config.samples
     T = config.timing.sample_period
-    overrides = node_overrides(config, lockstep=not realtime)
+    overrides = node_overrides(config, lockstep=not realtime, node_parameters=node_parameters)
+    joint = (node_parameters or {}).get("controller", ControllerNodeParameters()).joint_name
     common = {"context": context, "namespace": namespace, "use_global_arguments": False}
     nodes: list[Node] = []
     ex = None
@@ -272,7 +290,7 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     summary = None
     timeouts = 0
     try:
-        recorder = GraphRecorder(n, T, **common)
+        recorder = GraphRecorder(n, T, joint, **common)
         nodes.append(recorder)
         filt = AngleFilter(parameter_overrides=overrides["angle_filter"], **common)
         nodes.append(filt)

@@ -63,11 +63,13 @@ def test_missing_params_file(capsys):
 
 
 @pytest.mark.parametrize("argv", [["--duration", "-1"], ["--duration", "nan"], ["--payload-kg", "-2"],
-                                  ["--realtime"], ["--controller", "lqr"]])
-def test_bad_options_exit_2(argv):
+                                  ["--realtime"], ["--controller", "lqr"],
+                                  ["--engine", "ros", "--plant-model", "reduced"]])
+def test_bad_options_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
+    assert "Traceback" not in capsys.readouterr().err
 
 
 def test_unwritable_output_is_a_clear_error(tmp_path, capsys):
@@ -98,3 +100,39 @@ def test_output_holds_a_recording_equal_to_the_run(tmp_path):
     assert [e.effort[0] for e in estimates] == list(series["x3"])
     assert [e.header.stamp.nanosec for e in estimates[:3]] == [0, 1_000_000, 2_000_000]
     assert reader.rosbag2_metadata is not None
+
+
+def test_ros_engine_gives_each_node_its_own_parameters_from_the_files(tmp_path, capfd):
+    """Node-local values of a parameter file reach the nodes of --engine ros: here a joint name of
+    the user's (the loop, and the run's own recorder, only connect if all of them got it)."""
+    from circhyd_ros.cli.run_experiment import node_parameters
+    from circhyd_ros.ros.graph import node_overrides
+
+    f = tmp_path / "local.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    joint_name: left_hip\n"
+                 "/**/controller:\n  ros__parameters:\n    estimate_timeout: 0.02\n"
+                 "/**/plant_sim:\n  ros__parameters:\n    clock_period: 0.001\n    lockstep: false\n"
+                 "/**/angle_filter:\n  ros__parameters:\n    max_missed_samples: 7\n")
+    config = experiment_from_files([f], duration=0.2)
+    local = node_parameters([f], config.plant.valve_limit)
+    overrides = {node: {p.name: p.value for p in params}
+                 for node, params in node_overrides(config, lockstep=True, node_parameters=local).items()}
+    assert overrides["controller"]["estimate_timeout"] == 0.02 and overrides["angle_filter"]["max_missed_samples"] == 7
+    assert overrides["plant_sim"]["clock_period"] == 0.001
+    assert overrides["plant_sim"]["lockstep"] is True                  # the engine decides the mode
+    assert {o["joint_name"] for o in overrides.values()} == {"left_hip"}
+    assert main(["--engine", "ros", "--duration", "0.2", "--params-file", str(f), "--quiet"]) == 0
+    assert "max |e|" in capfd.readouterr().out        # (capfd: rclpy.init wants a real stderr)
+
+
+@pytest.mark.parametrize("content, message", [
+    ("/**/controller:\n  ros__parameters:\n    valve_limit: 2.0\n", "differs from plant_sim plant.valve_limit"),
+    ("/**/controller:\n  ros__parameters:\n    joint_name: knee\n", "joint_name must be the same"),
+])
+def test_ros_engine_rejects_node_parameters_it_cannot_honour(tmp_path, capsys, content, message):
+    f = tmp_path / "bad.yaml"
+    f.write_text(content)
+    assert main(["--engine", "ros", "--duration", "0.1", "--params-file", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert main(["--duration", "0.1", "--params-file", str(f), "--quiet"]) == 0     # the core has no nodes

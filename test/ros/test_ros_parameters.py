@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from rcl_interfaces.msg import ParameterType
@@ -208,3 +209,20 @@ def test_plant_changes_apply_between_samples(ros):
     assert plant._state.applied_command == 5.0                   # clamped to the new limit
     assert plant.stats.clamped == 1
     assert plant.lockstep
+
+
+@pytest.mark.parametrize("name", ["defaults.yaml", "paper_gains.yaml", "case2_payload.yaml"])
+def test_the_shipped_parameter_files_load_into_namespaced_nodes(ros, name):
+    """``--params-file config/<name>`` gives a node in a namespace every value of the file (rcl
+    would take a bare ``plant_sim:`` key for ``/plant_sim`` only and ignore it here, silently)."""
+    from circhyd_ros.core.config_files import read_parameter_file
+
+    path = Path(__file__).resolve().parents[2] / "config" / name
+    nodes = {"plant_sim": PlantSimulator, "angle_filter": AngleFilter, "controller": ControllerNode}
+    for key, values in read_parameter_file(path).items():
+        node_name = key.rsplit("/", 1)[-1]
+        node = ros.add(nodes[node_name], namespace=ros.namespace + "/left_hip",
+                       cli_args=["--ros-args", "--params-file", str(path)], **(
+                           {"autostart": False} if node_name == "plant_sim" else {}))
+        got = {n: node.get_parameter(n).value for n in values}
+        assert got == {n: (float(v) if isinstance(got[n], float) else v) for n, v in values.items()}, key
