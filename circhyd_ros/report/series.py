@@ -438,16 +438,23 @@ def _align(raw: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
         e = entries[name]
         present = np.zeros(n, dtype=bool)
         columns: dict[str, np.ndarray] = {}
-        duplicates = 0
+        duplicates = copies = 0
         for stamp, values in zip(e.stamps, e.values):
             i = index[stamp]
-            duplicates += bool(present[i])
+            if present[i]:
+                if all(key in columns and _same(columns[key][i], v) for key, v in values.items()):
+                    copies += 1        # a re-send (a lock-step start re-sends sample 0): nothing new
+                    continue
+                duplicates += 1
             present[i] = True
             for key, v in values.items():
                 col = columns.get(key)
                 if col is None:
                     col = columns[key] = np.full(n, np.nan)
                 col[i] = v
+        if copies:
+            rec.notes.append(f"{name}: {copies} identical copies of a sample (a lock-step start re-sends "
+                             "sample 0 until the loop answers it), counted once")
         if duplicates:
             rec.notes.append(f"{name}: {duplicates} messages repeat a sample stamp; the last one is used")
         rec.present[name] = present
@@ -493,6 +500,11 @@ def _origin(run: Mapping[str, Any], first_ns: int) -> int:
         except (KeyError, TypeError, ValueError):
             continue
     return 0 if 0 <= first_ns < SIM_TIME_LIMIT_NS else first_ns
+
+
+def _same(a: float, b: float) -> bool:
+    """Equal, NaN included (a copy of a NaN is a copy)."""
+    return a == b or (math.isnan(a) and math.isnan(b))
 
 
 def _commands_by_log_time(entries: dict, topic: str, grid: np.ndarray, index: dict) -> np.ndarray:

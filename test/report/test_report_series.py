@@ -224,3 +224,22 @@ def test_a_recording_written_by_the_package(tmp_path):
     m = recording_metrics(rec)
     for key in ("max_abs_error_deg", "rms_error_deg", "iae_deg_s", "rms_u_v", "chattering_v_per_step"):
         assert m[key] == pytest.approx(result.metrics[key], rel=1e-12), key
+
+
+def test_identical_copies_of_a_sample_are_counted_once(tmp_path, schemas):
+    """A lock-step start re-sends sample 0 until the loop answers it: the copies are the same
+    message, noted as such; a different message with a repeated stamp is still called out."""
+    from mcap_ros2.writer import Writer
+    path = tmp_path / "copies.mcap"
+    with open(path, "wb") as stream:
+        w = Writer(stream)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", schemas["sensor_msgs/msg/JointState"])
+        for log_time, (k, y) in enumerate([(0, 0.0), (0, 0.0), (0, 0.0), (1, 0.1), (2, 0.2), (2, 0.25)]):
+            w.write_message("/measured_joint_states", js,
+                            {"header": {"stamp": {"sec": 0, "nanosec": k * 1_000_000}, "frame_id": ""},
+                             "name": ["j"], "position": [y], "velocity": [], "effort": []}, log_time=log_time)
+        w.finish()
+    rec = series_from_recording(path)
+    np.testing.assert_allclose(rec["measured_angle"], [0.0, 0.1, 0.25])
+    assert any("2 identical copies of a sample" in n for n in rec.notes)
+    assert any("1 messages repeat a sample stamp" in n for n in rec.notes)

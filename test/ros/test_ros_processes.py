@@ -50,13 +50,15 @@ def test_three_processes_exchange_data_and_stop_on_sigint(ros, mode):
         assert all(b > a and (b - a) % 1_000_000 == 0 for a, b in zip(stamps, stamps[1:]))
         assert all(abs(m.data) <= ControllerNodeParameters().valve_limit for m in commands)
     finally:
-        for proc in sorted(procs, key=lambda p: p.args[2] != PLANT):   # the plant first: in lock-step it waits
+        # One after the other, the plant first (in lock-step it would wait for answers): stopped at
+        # the same instant, Fast DDS 2.14 can deadlock in a participant's teardown against a peer's
+        # endpoints going away (see test_ros_faults.Graph.stop_all; the nodes bound it, exit 1).
+        outputs = {}
+        for proc in sorted(procs, key=lambda p: p.args[2] != PLANT):
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
-        outputs = {}
-        for proc in procs:
             try:
-                outputs[proc.args[2]] = proc.communicate(timeout=15)[0]
+                outputs[proc.args[2]] = proc.communicate(timeout=20)[0]
             except subprocess.TimeoutExpired:
                 proc.kill()
                 outputs[proc.args[2]] = proc.communicate()[0]
