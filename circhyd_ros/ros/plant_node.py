@@ -36,8 +36,9 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   on two consecutive checks (names remapped as the plant's own).  If the graph never shows that
   link (``joint_states`` remapped on the filter and controller only) the plant starts anyway
   :data:`CHAIN_WAIT` s after its own links are up, with a warning.  The graph shows endpoints, not
-  whether two of them matched: between processes the filter and the controller may discover each
-  other seconds later than the plant sees both.  So until the loop has answered once, sample 0
+  whether two of them matched: between participants the controller's reader can match the
+  filter's writer a hundred ms and more after the plant sees both (``benchmarks/bench_discovery.py``).
+  So until the loop has answered once, sample 0
   goes out again every :data:`START_RESEND` s (the same bytes; the filter answers a re-send with
   the same estimate, the controller with the same command) instead of timing out, and the run
   starts at t = 0 whenever the loop is up (``start_resends``, logged as a warning once the wait
