@@ -290,29 +290,32 @@ def test_lockstep_resends_sample_0_until_the_loop_answers_instead_of_timing_out(
 
 @pytest.mark.parametrize("first_answer", ["lost", "late"])
 def test_lockstep_start_survives_a_lost_or_late_first_answer(ros, first_answer):
-    """The controller's answer to sample 0 never reaches the plant, or only 0.4 s later: the re-sent
-    sample 0 gets the same estimate and the same command again (from their caches); a late
-    original is not taken as an answer to a later sample; the run is the pure core's (long enough
-    that the late original comes while it runs)."""
+    """The controller's answer to sample 0 never reaches the plant, or only 0.1 s after the answer to
+    the re-sent sample 0: the re-sent sample 0 gets the same estimate and the same command again
+    (from their caches); the late original is not taken as an answer to a later sample (the run
+    is long enough to be still going 0.1 s on); the run is the pure core's."""
     samples = 2000
     plant = ros.add(PlantSimulator, max_samples=samples, autostart=False, parameter_overrides=LOCKSTEP)
     filt = ros.add(AngleFilter, parameter_overrides=SIM_TIME)
     ctrl = ros.add(ControllerNode, parameter_overrides=SIM_TIME)
     publish, held = ctrl._command_pub.publish, []
 
+    answered_ns: list[int] = []
+
     def deliver_late() -> None:
-        late.cancel()
-        publish(held[0])
+        # 0.1 s after the plant took the answer to its re-sent sample 0: within its 0.25 s wait
+        if not answered_ns and plant.stats.answers >= 1:
+            answered_ns.append(time.monotonic_ns())
+        if answered_ns and time.monotonic_ns() - answered_ns[0] >= 100_000_000:
+            late.cancel()
+            publish(held[0])
 
     def first_held(data) -> None:
         if held:
             publish(data)
             return
-        held.append(data)                   # the first answer: lost, or sent 0.4 s late
-        if first_answer == "late":
-            nonlocal late
-            late = ros.probe.create_timer(0.4, deliver_late)
-    late = None
+        held.append(data)                   # the first answer: lost, or sent late
+    late = ros.probe.create_timer(0.01, deliver_late) if first_answer == "late" else None
     ctrl._command_pub.publish = first_held
     angles = _truth_probe(ros, plant)
     assert ros.spin_until(lambda: plant.connected() and ctrl.connected() and filt.subscribers() >= 1, 10.0)
