@@ -74,19 +74,21 @@ class ParameterSpec:
             for item in value:
                 if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
                     return f"{self.name} must hold finite numbers only (got {item!r})"
-            unit = f" {self.unit}" if self.unit else ""
-            allowed = f"(allowed for every element: {range_text(self.low, self.high, self.unit)})"
             for i, item in enumerate(value):
-                if self.low is not None and item < self.low:
-                    return f"{self.name}[{i}] = {item!r} is below its minimum {self.low!r}{unit} {allowed}"
-                if self.high is not None and item > self.high:
-                    return f"{self.name}[{i}] = {item!r} is above its maximum {self.high!r}{unit} {allowed}"
+                problem = self._bound_problem(f"{self.name}[{i}]", item)
+                if problem is not None:
+                    return f"{problem} (allowed for every element: {range_text(self.low, self.high, self.unit)})"
             return None
         if kind in (int, float):
-            if self.low is not None and value < self.low:
-                return f"{self.name} = {value!r} is below its minimum {self.low!r} {self.unit}".rstrip()
-            if self.high is not None and value > self.high:
-                return f"{self.name} = {value!r} is above its maximum {self.high!r} {self.unit}".rstrip()
+            return self._bound_problem(self.name, value)
+        return None
+
+    def _bound_problem(self, label: str, value: float) -> str | None:
+        """Why the number ``value`` (of ``label``) is outside [low, high], or None."""
+        if self.low is not None and value < self.low:
+            return f"{label} = {value!r} is below its minimum {self.low!r} {self.unit}".rstrip()
+        if self.high is not None and value > self.high:
+            return f"{label} = {value!r} is above its maximum {self.high!r} {self.unit}".rstrip()
         return None
 
 
