@@ -148,10 +148,7 @@ class AngleFilter(LogsFinalCounters, Node):
     def _handle(self, data: bytes) -> None:
         self._apply_changes()
         health = self.health
-        again = self._last_exchange.answer(data)
-        if again is not None:                                # a re-send: the same answer again
-            self._pub.publish(again)
-            health.event("resends_answered")
+        if self._last_exchange.answered_again(data, self._pub, health):     # a re-send: the same answer
             return
         try:
             msg = self._reading_codec.unpack(data)

@@ -234,9 +234,14 @@ class LastExchange:
     def remember(self, data: bytes, answer: bytes) -> None:
         self._input, self._output = data, answer
 
-    def answer(self, data: bytes) -> bytes | None:
-        """The answer to ``data`` if it is a re-send of the last input, else None."""
-        return self._output if self._input is not None and data == self._input else None
+    def answered_again(self, data: bytes, publisher, health: "NodeHealth") -> bool:
+        """If ``data`` is a re-send of the last input: its answer published again on ``publisher``
+        and counted (``resends_answered``), True; else False and nothing done."""
+        if self._input is None or data != self._input:
+            return False
+        publisher.publish(self._output)
+        health.event("resends_answered")
+        return True
 
 
 def _format(value) -> str:
