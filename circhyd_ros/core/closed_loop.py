@@ -134,22 +134,19 @@ def experiment_metrics(config: ExperimentConfig, series: dict[str, np.ndarray],
     stalled plant missed); the others are left out and counted in ``samples_missing``, and the
     evaluation window is that of the configured duration.
     """
-    if present is None:
-        metrics = tracking_metrics(series["time"], series["reference"], series["angle"], series["command"],
-                                   config.plant.valve_limit)
-    else:
-        if not present.any():
-            raise ValueError("the run holds no sample")
-        metrics = tracking_metrics(series["time"][present], series["reference"][present], series["angle"][present],
-                                   series["command"][present], config.plant.valve_limit,
-                                   window_start=evaluation_start(config.duration))
+    if present is not None and not present.any():
+        raise ValueError("the run holds no sample")
+    keep = slice(None) if present is None else present
+    metrics = tracking_metrics(series["time"][keep], series["reference"][keep], series["angle"][keep],
+                               series["command"][keep], config.plant.valve_limit,
+                               window_start=None if present is None else evaluation_start(config.duration))
+    if present is not None:
         metrics["samples_missing"] = int(present.size - np.count_nonzero(present))
-        series = {key: series[key][present] for key in ("phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain")}
     metrics.update({
         "controller": config.law,
         "payload_kg": config.plant.payload_mass_kg,
         "duration_s": config.duration,
-        "phi_hat_final": [float(series[f"phi_hat_{i}"][-1]) for i in (1, 2, 3)],
-        "k_fs_final": float(series["proportional_gain"][-1]),
+        "phi_hat_final": [float(series[f"phi_hat_{i}"][keep][-1]) for i in (1, 2, 3)],
+        "k_fs_final": float(series["proportional_gain"][keep][-1]),
     })
     return metrics
