@@ -13,6 +13,7 @@ Subprocesses started by tests inherit these variables through ``os.environ``.
 """
 import os
 import random
+import subprocess
 import sys
 from pathlib import Path
 
@@ -48,12 +49,22 @@ if sys.path[:1] != [str(REPO_ROOT)]:
 
 
 def shared_dir() -> Path:
-    """The project's read-only ``shared/`` folder: ``CIRCHYD_SHARED_DIR``, else beside the repository.
+    """The project's read-only ``shared/`` folder: ``CIRCHYD_SHARED_DIR``, else beside the repository,
+    else beside the local repository this one was cloned from (``git clone . /tmp/fresh``).
 
     The tests that read the rosbag2-written MCAP there fail (never skip) when it is missing.
     """
     override = os.environ.get('CIRCHYD_SHARED_DIR', '').strip()
-    return Path(override) if override else REPO_ROOT.parent / 'shared'
+    if override:
+        return Path(override)
+    beside = REPO_ROOT.parent / 'shared'
+    if beside.is_dir():
+        return beside
+    origin = subprocess.run(['git', '-C', str(REPO_ROOT), 'config', '--get', 'remote.origin.url'],
+                            capture_output=True, text=True).stdout.strip()
+    if origin and Path(origin).is_dir():               # a local path, not a URL
+        return Path(origin).resolve().parent / 'shared'
+    return beside
 
 
 def shared_rosbag2_file() -> Path:
