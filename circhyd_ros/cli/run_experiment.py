@@ -25,6 +25,7 @@ from circhyd_ros.core.params import ParameterError, ParameterGroup
 
 NODES = ("plant_sim", "angle_filter", "controller")
 
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="run_experiment", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -64,7 +65,8 @@ def node_parameters(paths: list[Path], plant_valve_limit: float) -> dict[str, Pa
 
     The experiment sets the plant's lockstep (``--realtime``) and the controller's law
     (``--controller``, else the file's); a controller valve_limit other than the plant's
-    plant.valve_limit, or joint names that differ, are errors: one valve, one joint.
+    plant.valve_limit is an error (one valve, one limit), and so are joint names that differ
+    (``run_graph`` says so before it starts anything).
     """
     groups = {node: load_groups(paths, node)[""] for node in NODES}
     limit = set_values(paths, "controller")[""].get("valve_limit")
@@ -72,9 +74,6 @@ def node_parameters(paths: list[Path], plant_valve_limit: float) -> dict[str, Pa
         raise ParameterError(f"controller valve_limit ({float(limit):g} V) differs from plant_sim "
                              f"plant.valve_limit ({plant_valve_limit:g} V): an experiment has one valve and one "
                              "limit, set plant.valve_limit")
-    joints = {node: g.joint_name for node, g in groups.items()}
-    if len(set(joints.values())) != 1:
-        raise ParameterError(f"joint_name must be the same for the three nodes (got {joints})")
     return groups
 
 
@@ -170,6 +169,9 @@ def main(argv: list[str] | None = None) -> int:
     except BagError as exc:
         print(f"run_experiment: recording failed: {exc}", file=sys.stderr)
         return 1
+    except ParameterError as exc:         # node parameters the graph cannot honour (joint names)
+        print(f"run_experiment: {exc}", file=sys.stderr)
+        return 2
     wall = time.perf_counter() - started
     result.metrics["engine"] = args.engine + (" realtime" if args.realtime else "")
     result.metrics["wall_time_s"] = wall

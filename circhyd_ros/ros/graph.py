@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..core.closed_loop import SERIES, ExperimentConfig, SimulationResult, experiment_metrics
 from ..core.controllers import CONTROLLERS
-from ..core.params import NODE_PARAMETER_GROUPS, ParameterGroup
+from ..core.params import NODE_PARAMETER_GROUPS, ParameterError, ParameterGroup
 from . import cdr
 from . import interfaces as names
 from .controller_node import ControllerNode
@@ -80,7 +80,7 @@ def node_overrides(config: ExperimentConfig, *, lockstep: bool,
     }
     joints = {node: g[""].joint_name for node, g in groups.items()}
     if len(set(joints.values())) != 1:
-        raise ValueError(f"joint_name must be the same for the three nodes (got {joints})")
+        raise ParameterError(f"joint_name must be the same for the three nodes (got {joints})")
     for prefix, cls in NODE_PARAMETER_GROUPS["controller"].items():
         if prefix in CONTROLLERS:
             params = config.controllers.get(prefix)
@@ -273,6 +273,8 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     if config.plant_model != "nonlinear":
         raise ValueError(f"the ROS engine simulates the nonlinear plant only (plant_model "
                          f"{config.plant_model!r}); use the core engine for the reduced model")
+    overrides = node_overrides(config, lockstep=not realtime, node_parameters=node_parameters)   # before init
+    joint = next(p.value for p in overrides["controller"] if p.name == "joint_name")
     own_context = context is None
     if own_context:
         context = Context()
@@ -281,8 +283,6 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         namespace = f"/circhyd_graph_{os.getpid()}_{next(_run_ids)}"
     n = config.samples
     T = config.timing.sample_period
-    overrides = node_overrides(config, lockstep=not realtime, node_parameters=node_parameters)
-    joint = (node_parameters or {}).get("controller", ControllerNodeParameters()).joint_name
     common = {"context": context, "namespace": namespace, "use_global_arguments": False}
     nodes: list[Node] = []
     ex = None
