@@ -37,12 +37,12 @@ steady clock whatever ``use_sim_time`` says (it is the hardware, and the source 
   link (``joint_states`` remapped on the filter and controller only) the plant starts anyway
   :data:`CHAIN_WAIT` s after its own links are up, with a warning.  The graph shows endpoints, not
   whether two of them matched: between participants the controller's reader can match the
-  filter's writer a hundred ms and more after the plant sees both (``benchmarks/bench_discovery.py``).
-  So until the loop has answered once, sample 0
-  goes out again every :data:`START_RESEND` s (the same bytes; the filter answers a re-send with
-  the same estimate, the controller with the same command) instead of timing out, and the run
-  starts at t = 0 whenever the loop is up (``start_resends``, logged as a warning once the wait
-  exceeds ``lockstep_timeout``, which counts from the first answer on).  After the first answer
+  filter's writer a hundred ms and more after the plant sees both
+  (``benchmarks/bench_discovery.py``).  So until the loop has answered once, sample 0 goes out
+  again every :data:`START_RESEND` s (the same bytes; the filter answers a re-send with the same
+  estimate, the controller with the same command) instead of timing out, and the run starts at
+  t = 0 whenever the loop is up (``start_resends``, logged as a warning once the wait exceeds
+  ``lockstep_timeout``, which counts from the first answer on).  After the first answer
   to a re-sent sample 0, sample 1 waits :data:`START_RESEND` s for the answers to the other
   copies (counted in ``extra``), so that none is taken as the answer to sample 1.
 
@@ -186,8 +186,8 @@ class PlantSimulator(LogsFinalCounters, Node):
     ----------
     autostart:
         Start the loop on the first spin (real time) or once the loop is up (lock-step: see the
-        module docstring).  False leaves
-        it to :meth:`start` (the in-process graph starts after discovery).
+        module docstring).  False leaves it to :meth:`start` (the in-process graph starts after
+        discovery).
     max_samples:
         Stop at sample index ``max_samples``: after publishing that many samples, less those of
         ticks skipped in a stall (None: run forever).
