@@ -67,6 +67,8 @@ class ParameterSpec:
                 return f"{self.name} must be one of {', '.join(self.choices)} (got {value!r})"
             if self.choices is None and not value.strip():
                 return f"{self.name} must not be empty"
+            if "\x00" in value:        # a ROS (CDR) string ends at its first NUL: no message could carry it
+                return f"{self.name} must not contain a NUL character (got {value!r})"
             return None
         elif kind is list:
             if not isinstance(value, (list, tuple)):

@@ -93,6 +93,14 @@ def test_invalid_change_rejected_with_reason_and_nothing_changes(ros, controller
     assert controller.controller.params == AfsmcParameters()
 
 
+def test_a_string_with_a_nul_is_rejected(ros, controller):
+    """In-process (``node.set_parameters``; the service's CDR would cut the string at the NUL): a
+    joint name with a NUL could go into no message, so it is refused, not left to fail per sample."""
+    [result] = controller.set_parameters([Parameter("joint_name", value="hip\x00joint")])
+    assert not result.successful and "joint_name must not contain a NUL character" in result.reason
+    assert controller.get_parameter("joint_name").value == DEFAULT_JOINT_NAME
+
+
 def test_non_finite_rejected_with_or_without_a_range(ros, controller):
     plant = ros.add(PlantSimulator, autostart=False)
     [result] = ros.set_parameters(plant, plant__supply_pressure=math.inf)        # rclpy's range check
