@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # measure this checkout
 
 from circhyd_ros.core.closed_loop import simulate
-from circhyd_ros.core.config_files import experiment_from_files
+from circhyd_ros.ros.node_params import experiment_from_files
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 PAPER = str(CONFIG / "paper_gains.yaml")

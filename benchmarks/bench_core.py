@@ -17,7 +17,7 @@ import math
 import time
 
 from circhyd_ros.core.closed_loop import ExperimentConfig, simulate
-from circhyd_ros.core.controllers import CONTROLLERS, make_controller
+from circhyd_ros.core.control.registry import LAWS, make_controller
 from circhyd_ros.core.differentiators import StateEstimate, make_differentiator
 from circhyd_ros.core.params import FilterParameters, PlantParameters
 from circhyd_ros.core.plant import NonlinearPlant
@@ -59,7 +59,7 @@ def main() -> None:
             lambda n, est=est: [est.update(0.1 * math.sin(k * 1e-3)) for k in range(n)], 20000), None))
     estimate = StateEstimate(0.1, 0.2, -0.3)
     reference = ReferenceSample(0.11, 0.25, -0.2, 1.0)
-    for law in CONTROLLERS:
+    for law in LAWS:
         ctrl = make_controller(law)
         rows.append((f"controller {law}", per_call_us(
             lambda n, ctrl=ctrl: [ctrl.update(estimate, reference) for _ in range(n)], 20000), 10.0))

@@ -34,7 +34,7 @@ import rclpy.publisher  # noqa: E402
 import rclpy.timer  # noqa: E402
 
 from circhyd_ros.core.closed_loop import ExperimentConfig, simulate  # noqa: E402
-from circhyd_ros.core.controllers import Controller  # noqa: E402
+from circhyd_ros.core.control.base import Controller  # noqa: E402
 from circhyd_ros.core.plant import NonlinearPlant  # noqa: E402
 from circhyd_ros.core.sensor import AngleSensor  # noqa: E402
 from circhyd_ros.ros import cdr, controller_node, filter_node, health  # noqa: E402

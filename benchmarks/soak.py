@@ -51,6 +51,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from circhyd_ros import topics  # noqa: E402
 from circhyd_ros.bag.reader import BagReader  # noqa: E402
+from circhyd_ros.core.control.registry import LAWS  # noqa: E402
 from circhyd_ros.ros.health import status_values  # noqa: E402
 from circhyd_ros.ros.interfaces import decode_labelled, stamp_to_ns  # noqa: E402
 from circhyd_ros.ros.runtime import make_executor  # noqa: E402
@@ -113,7 +114,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=600.0, help="length of the soak (default 600 s)")
     parser.add_argument("--warmup", type=float, default=5.0, help="seconds before the first memory reading")
     parser.add_argument("--compression", default="none", choices=("none", "zstd", "lz4"))
-    parser.add_argument("--law", default="afsmc", choices=("afsmc", "asmc", "smc", "pid"))
+    parser.add_argument("--law", default="afsmc", choices=tuple(LAWS))
     parser.add_argument("--output", type=Path, default=None, help="directory for soak.mcap and the logs "
                         "(default: a temporary one)")
     parser.add_argument("--report-every", type=float, default=60.0, help="progress line period (s)")

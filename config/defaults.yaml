@@ -1,4 +1,4 @@
-# Tuned defaults of every node, generated from circhyd_ros/core/params.py by
+# Tuned defaults of every node, generated from the parameter specs by
 # python -m circhyd_ros.cli.write_defaults config/defaults.yaml (do not edit by hand).
 # Load with: ros2 run circhyd_ros <node> --ros-args --params-file config/defaults.yaml
 # or: run_experiment --params-file config/defaults.yaml
@@ -78,9 +78,8 @@
       levant_substeps: 10  # Levant differentiator: Euler sub-steps per sample
 /**/controller:
   ros__parameters:
-    law: afsmc  # Control law: afsmc (25), asmc (16), smc (exponential reaching), pid
+    law: afsmc  # Control law: pid, smc (exponential reaching), asmc (16), afsmc (25)
     joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
-    valve_limit: 10.0  # Output clamp |u| <= valve_limit of the published command; set it to the plant's plant.valve_limit [V]
     estimate_timeout: 0.005  # Watchdog: with no valid joint_states for this long the controller publishes 0 V on valve_command (again every half timeout; the check timer restarts at every estimate, so it only runs once they stop) until estimates return, then resumes with the law's sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands) [s]
     resume_ramp_time: 0.05  # Re-engagement after the estimate watchdog tripped: the published command is the law's output scaled from 0 to 1 linearly over this time (estimate stamps) from the first estimate back, so that a tracking error grown during the outage is not answered by a step; 0 = no ramp [s]
     max_missed_samples: 5  # Stamp checks of the input: a stamp up to this many missed samples after the last accepted one is a gap that the law treats as consecutive samples (the reference still follows the stamp); a longer jump first clears the law's sample-to-sample memory (phi_hat kept); a stamp repeating the last (within half a sample period) or earlier than it is dropped, unless more than this many consecutive messages are earlier (the source restarted: the reference restarts from that stamp and the law is reset, phi_hat included) [samples]
@@ -89,6 +88,8 @@
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
       computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller declare it so that one timing.* block fits all three nodes [s]
+    plant:
+      valve_limit: 10.0  # Valve input saturation |u| <= limit [V]
     reference:
       kind: sine  # sine: the paper's 20 deg sin(pi t / 2); step: smooth step; gait: hip gait-like periodic; sines: sum of sines
       amplitude_deg: 20.0  # sine: amplitude [deg]
@@ -103,6 +104,40 @@
       sines_amplitudes_deg: [10.0, 5.0]  # sines: amplitudes, each 0.0 to 60.0 [deg]
       sines_frequencies_hz: [0.2, 0.7]  # sines: frequencies, each 0.0 to 20.0 [Hz]
       sines_phases: [0.0, 0.0]  # sines: phases [rad]
+    pid:
+      kp: 6.0  # Proportional gain [V/rad]
+      ki: 1000.0  # Integral gain [V/(rad*s)]
+      kd: 0.0  # Derivative gain [V*s/rad]
+      derivative_time_constant: 0.002  # First-order filter on the derivative term [s]
+      output_limit: 10.0  # Output clamp; the integrator stops while clamped (anti-windup) [V]
+    smc:
+      c1: 20000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
+      c2: 150.0  # Sliding surface (11) coefficient c_2 [1/s]
+      switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
+      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
+      phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
+      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
+      phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
+      proportional_gain: 0.001  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
+    asmc:
+      c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
+      c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
+      switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
+      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
+      phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
+      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
+      phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
+      gamma_1: 1.0e-11  # Adaptation rate gamma_1 of (19)
+      gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
+      gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
+      phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
+      phi_1_max: 1.1e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
+      phi_2_min: 0.037  # Projection (21) lower bound of phi_2 [V*s/rad]
+      phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
+      phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
+      phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
+      adaptation_dead_zone: 100.0  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
+      proportional_gain: 0.0006  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
     afsmc:
       c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
       c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
@@ -126,37 +161,3 @@
       gain_min: 0.00035  # k_fs for the output singleton ZO (Fig. 4: normalized 0) [V*s^2/rad]
       gain_max: 0.00086  # k_fs for the output singleton VB (Fig. 4: normalized 1) [V*s^2/rad]
       sliding_rate_time_constant: 0.002  # Low-pass time constant on the backward difference giving ds/dt [s]
-    asmc:
-      c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
-      c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
-      switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
-      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
-      phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
-      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
-      phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
-      gamma_1: 1.0e-11  # Adaptation rate gamma_1 of (19)
-      gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
-      gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
-      phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
-      phi_1_max: 1.1e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
-      phi_2_min: 0.037  # Projection (21) lower bound of phi_2 [V*s/rad]
-      phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
-      phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
-      phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
-      adaptation_dead_zone: 100.0  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
-      proportional_gain: 0.0006  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
-    smc:
-      c1: 20000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
-      c2: 150.0  # Sliding surface (11) coefficient c_2 [1/s]
-      switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
-      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
-      phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
-      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
-      phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
-      proportional_gain: 0.001  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
-    pid:
-      kp: 6.0  # Proportional gain [V/rad]
-      ki: 1000.0  # Integral gain [V/(rad*s)]
-      kd: 0.0  # Derivative gain [V*s/rad]
-      derivative_time_constant: 0.002  # First-order filter on the derivative term [s]
-      output_limit: 10.0  # Output clamp; the integrator stops while clamped (anti-windup) [V]

@@ -33,12 +33,12 @@ from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from circhyd_ros.bag.reader import BagReader, BagReadError
 from circhyd_ros.bag.schema import DefinitionNotFoundError, message_definition
 from circhyd_ros.bag.writer import BagWriteError, McapBagWriter
-from circhyd_ros.core.config_files import experiment_from_files
-from circhyd_ros.core.controllers import CONTROLLERS, make_controller
+from circhyd_ros.core.control.registry import LAWS, make_controller
 from circhyd_ros.core.differentiators import StateEstimate, make_differentiator
 from circhyd_ros.core.metrics import tracking_metrics
 from circhyd_ros.core.params import ParameterError
 from circhyd_ros.core.reference import trajectory_from_params
+from circhyd_ros.ros.node_params import experiment_from_files
 
 RUN_FILE = "run.mcap"
 METRICS_FILE = "metrics.json"
@@ -259,7 +259,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("recording", type=Path, metavar="RUN.mcap", help="a recording (run_experiment --output)")
     parser.add_argument("--params-file", action="append", default=[], metavar="YAML",
                         help="ROS parameter file with the new values (repeatable, later files win)")
-    parser.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
+    parser.add_argument("--controller", choices=sorted(LAWS), default=None,
                         help="control law (default: the params file's, else afsmc)")
     parser.add_argument("--output", type=Path, required=True, metavar="DIR",
                         help=f"write {RUN_FILE} and {METRICS_FILE} here")

@@ -18,18 +18,16 @@ import time
 from pathlib import Path
 
 from circhyd_ros.core.closed_loop import SimulationResult, simulate
-from circhyd_ros.core.config_files import experiment_from_files, load_groups, set_values
-from circhyd_ros.core.controllers import CONTROLLERS
+from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.core.metrics import METRIC_ROWS
 from circhyd_ros.core.params import ParameterError, ParameterGroup
-
-NODES = ("plant_sim", "angle_filter", "controller")
+from circhyd_ros.ros.node_params import NODES, experiment_from_files, load_node_groups
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="run_experiment", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
+    parser.add_argument("--controller", choices=sorted(LAWS), default=None,
                         help="control law (default: the params file's, else afsmc)")
     parser.add_argument("--payload-kg", type=float, default=None, help="payload mass (Case 2: 10)")
     parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds")
@@ -59,22 +57,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def node_parameters(paths: list[Path], plant_valve_limit: float) -> dict[str, ParameterGroup]:
+def node_parameters(paths: list[Path]) -> dict[str, ParameterGroup]:
     """Each node's own parameters from the parameter files, for ``--engine ros`` (watchdog
     timeouts, clock_period, joint_name...; the pure core has no nodes and no use for them).
 
     The experiment sets the plant's lockstep (``--realtime``) and the controller's law
-    (``--controller``, else the file's); a controller valve_limit other than the plant's
-    plant.valve_limit is an error (one valve, one limit), and so are joint names that differ
-    (``run_graph`` says so before it starts anything).
+    (``--controller``, else the file's); joint names that differ are an error (``run_graph``
+    says so before it starts anything).
     """
-    groups = {node: load_groups(paths, node)[""] for node in NODES}
-    limit = set_values(paths, "controller")[""].get("valve_limit")
-    if limit is not None and float(limit) != plant_valve_limit:
-        raise ParameterError(f"controller valve_limit ({float(limit):g} V) differs from plant_sim "
-                             f"plant.valve_limit ({plant_valve_limit:g} V): an experiment has one valve and one "
-                             "limit, set plant.valve_limit")
-    return groups
+    return {node: load_node_groups(paths, node)[""] for node in NODES}
 
 
 class Progress:
@@ -137,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = experiment_from_files(paths, duration=args.duration, law=args.controller, payload_kg=args.payload_kg,
                                        seed=args.seed, plant_model=args.plant_model)
-        local = node_parameters(paths, config.plant.valve_limit) if args.engine == "ros" else None
+        local = node_parameters(paths) if args.engine == "ros" else None
     except (ParameterError, ValueError) as exc:
         print(f"run_experiment: {exc}", file=sys.stderr)
         return 2

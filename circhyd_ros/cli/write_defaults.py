@@ -10,12 +10,45 @@ import argparse
 import sys
 from pathlib import Path
 
-from circhyd_ros.core.config_files import defaults_document
+import yaml
 
-HEADER = """Tuned defaults of every node, generated from circhyd_ros/core/params.py by
+from circhyd_ros.ros.node_params import NODE_PARAMETER_GROUPS
+
+HEADER = """Tuned defaults of every node, generated from the parameter specs by
 python -m circhyd_ros.cli.write_defaults config/defaults.yaml (do not edit by hand).
 Load with: ros2 run circhyd_ros <node> --ros-args --params-file config/defaults.yaml
 or: run_experiment --params-file config/defaults.yaml"""
+
+
+def _yaml_scalar(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        mantissa, e, exponent = repr(value).partition("e")
+        if "." not in mantissa and "inf" not in mantissa and "nan" not in mantissa:
+            mantissa += ".0"
+        return mantissa + e + exponent
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_yaml_scalar(v) for v in value) + "]"
+    if isinstance(value, str):
+        return yaml.safe_dump(value, default_style=None).strip().removesuffix("...").strip()
+    return str(value)
+
+
+def defaults_document(header: str = "") -> str:
+    """A parameter file holding every node's defaults, each line commented with its description."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    for node, groups in NODE_PARAMETER_GROUPS.items():
+        lines += [f"/**/{node}:", "  ros__parameters:"]     # the node in any namespace
+        for prefix, cls in groups.items():
+            indent = "    "
+            if prefix:
+                lines.append(f"    {prefix}:")
+                indent = "      "
+            for spec in cls.specs():
+                unit = f" [{spec.unit}]" if spec.unit else ""
+                lines.append(f"{indent}{spec.name}: {_yaml_scalar(spec.default)}  # {spec.description}{unit}")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,7 +12,8 @@ from typing import Callable
 
 import numpy as np
 
-from .controllers import CONTROLLERS, Controller, make_controller
+from .control.base import Controller
+from .control.registry import LAWS, law_class, make_controller
 from .differentiators import make_differentiator
 from .metrics import evaluation_start, tracking_metrics
 from .params import (FilterParameters, ParameterGroup, PlantParameters, ReferenceParameters,
@@ -24,7 +25,7 @@ from .sensor import AngleSensor
 
 def default_controller_parameters() -> dict[str, ParameterGroup]:
     """Tuned defaults of every law."""
-    return {law: cls.parameter_class() for law, cls in CONTROLLERS.items()}
+    return {law: cls.parameter_class() for law, cls in LAWS.items()}
 
 
 @dataclass(frozen=True)
@@ -42,8 +43,7 @@ class ExperimentConfig:
     plant_model: str = "nonlinear"   # or "reduced": the model (9)
 
     def __post_init__(self):
-        if self.law not in CONTROLLERS:
-            raise ValueError(f"unknown controller law {self.law!r}; choose one of {', '.join(CONTROLLERS)}")
+        law_class(self.law)                 # ValueError naming the laws if unknown
         if not (math.isfinite(self.duration) and self.duration > 0.0):
             raise ValueError(f"duration must be a positive number of seconds (got {self.duration!r})")
         if self.plant_model not in ("nonlinear", "reduced"):
@@ -51,7 +51,7 @@ class ExperimentConfig:
 
     @property
     def controller_params(self) -> ParameterGroup:
-        return self.controllers.get(self.law) or CONTROLLERS[self.law].parameter_class()
+        return self.controllers.get(self.law) or law_class(self.law).parameter_class()
 
     @property
     def samples(self) -> int:

@@ -5,18 +5,18 @@ engine of ``run_experiment``.  Keys may name a node (``/**/controller``, ``/left
 or all nodes (``/**``); nested mappings are flattened with dots as rcl does.  rcl takes a bare
 ``controller`` for ``/controller``, the node in the root namespace only, so the files in
 ``config/`` write ``/**/controller``: they then hold in any namespace (``-r __ns:=/left_hip``).
-This reader matches a key by the node name it ends with, whatever the namespace.
+This reader matches a key by the node name it ends with, whatever the namespace.  Which groups
+a node declares is the ROS layer's table (:mod:`circhyd_ros.ros.node_params`).
 """
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, Mapping
 
-import re
-
 import yaml
 
-from .params import NODE_PARAMETER_GROUPS, ParameterError, ParameterGroup
+from .params import ParameterError, ParameterGroup
 
 
 class _Loader(yaml.SafeLoader):
@@ -77,14 +77,13 @@ def node_values(files: Mapping[str, Mapping[str, Any]], node: str) -> dict[str, 
     return merged
 
 
-def split_groups(node: str, values: Mapping[str, Any], *, strict: bool = True,
-                 groups: Mapping[str, type[ParameterGroup]] | None = None) -> dict[str, dict[str, Any]]:
-    """Sort flat ``prefix.name`` values into the node's parameter groups.
+def split_groups(node: str, values: Mapping[str, Any], groups: Mapping[str, type[ParameterGroup]], *,
+                 strict: bool = True) -> dict[str, dict[str, Any]]:
+    """Sort flat ``prefix.name`` values into the parameter groups ``node`` declares (by prefix).
 
     With ``strict``, a name that belongs to no group is an error (a typo must not pass silently);
     names ROS itself owns (use_sim_time, qos_overrides.*) are always allowed.
     """
-    groups = NODE_PARAMETER_GROUPS[node] if groups is None else groups
     out: dict[str, dict[str, Any]] = {prefix: {} for prefix in groups}
     unknown = []
     for name, value in values.items():
@@ -100,7 +99,8 @@ def split_groups(node: str, values: Mapping[str, Any], *, strict: bool = True,
     return out
 
 
-def _read_all(paths: list[str | Path]) -> dict[str, dict[str, Any]]:
+def read_parameter_files(paths: list[str | Path]) -> dict[str, dict[str, Any]]:
+    """:func:`read_parameter_file` of each path, later files winning per node key and name."""
     files: dict[str, dict[str, Any]] = {}
     for path in paths:
         for key, values in read_parameter_file(path).items():
@@ -108,78 +108,14 @@ def _read_all(paths: list[str | Path]) -> dict[str, dict[str, Any]]:
     return files
 
 
-def set_values(paths: list[str | Path], node: str) -> dict[str, dict[str, Any]]:
-    """The values parameter files set for ``node``, by group prefix (``""``: the node's own)."""
-    return split_groups(node, node_values(_read_all(paths), node))
-
-
-def load_groups(paths: list[str | Path], node: str) -> dict[str, ParameterGroup]:
-    """Validated parameter groups of ``node`` from parameter files (defaults where unset)."""
-    values = node_values(_read_all(paths), node)
+def load_groups(paths: list[str | Path], node: str,
+                groups: Mapping[str, type[ParameterGroup]]) -> dict[str, ParameterGroup]:
+    """Validated parameter groups (by prefix) of ``node`` from parameter files, defaults where unset."""
     result = {}
-    for prefix, changes in split_groups(node, values).items():
-        cls = NODE_PARAMETER_GROUPS[node][prefix]
+    for prefix, changes in split_groups(node, node_values(read_parameter_files(paths), node), groups).items():
         try:
-            result[prefix] = cls().updated(changes)
+            result[prefix] = groups[prefix]().updated(changes)
         except ParameterError as exc:
             where = f"{prefix}." if prefix else ""
             raise ParameterError(f"node {node}, {where}*: {exc}") from None
     return result
-
-
-def experiment_from_files(paths: list[str | Path], *, duration: float = 40.0, law: str | None = None,
-                          payload_kg: float | None = None, seed: int | None = None,
-                          plant_model: str = "nonlinear"):
-    """An ExperimentConfig from parameter files plus the command line's overrides."""
-    from .closed_loop import ExperimentConfig  # local: closed_loop imports the whole core
-
-    plant_groups = load_groups(paths, "plant_sim")
-    filter_groups = load_groups(paths, "angle_filter")
-    controller_groups = load_groups(paths, "controller")
-    timings = {n: g["timing"] for n, g in (("plant_sim", plant_groups), ("angle_filter", filter_groups),
-                                           ("controller", controller_groups))}
-    if len({t for t in timings.values()}) != 1:
-        raise ParameterError("timing.* must be equal for plant_sim, angle_filter and controller "
-                             "(set it under /** in the parameter file)")
-    plant = plant_groups["plant"]
-    if payload_kg is not None:
-        plant = plant.updated({"payload_mass_kg": float(payload_kg)})
-    sensor = plant_groups["sensor"]
-    if seed is not None:
-        sensor = sensor.updated({"seed": int(seed)})
-    controllers = {k: v for k, v in controller_groups.items() if k not in ("", "timing", "reference")}
-    return ExperimentConfig(
-        law=law or controller_groups[""].law, duration=duration, plant=plant, timing=timings["plant_sim"],
-        sensor=sensor, filter=filter_groups["filter"], reference=controller_groups["reference"],
-        controllers=controllers, plant_model=plant_model)
-
-
-def _yaml_scalar(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        mantissa, e, exponent = repr(value).partition("e")
-        if "." not in mantissa and "inf" not in mantissa and "nan" not in mantissa:
-            mantissa += ".0"
-        return mantissa + e + exponent
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_yaml_scalar(v) for v in value) + "]"
-    if isinstance(value, str):
-        return yaml.safe_dump(value, default_style=None).strip().removesuffix("...").strip()
-    return str(value)
-
-
-def defaults_document(header: str = "") -> str:
-    """A parameter file holding every node's defaults, each line commented with its description."""
-    lines = [f"# {line}".rstrip() for line in header.splitlines()]
-    for node, groups in NODE_PARAMETER_GROUPS.items():
-        lines += [f"/**/{node}:", "  ros__parameters:"]     # the node in any namespace
-        for prefix, cls in groups.items():
-            indent = "    "
-            if prefix:
-                lines.append(f"    {prefix}:")
-                indent = "      "
-            for spec in cls.specs():
-                unit = f" [{spec.unit}]" if spec.unit else ""
-                lines.append(f"{indent}{spec.name}: {_yaml_scalar(spec.default)}  # {spec.description}{unit}")
-    return "\n".join(lines) + "\n"

@@ -46,6 +46,18 @@ class ParameterSpec:
             return list
         return type(self.default)
 
+    def coerce(self, value: Any) -> Any:
+        """The int-for-double policy, the one place it is written: an integer given for a double
+        (YAML writes ``1`` for 1.0, ``ros2 param set ... 1``) becomes a double, and so do the
+        integers of a sequence (a list, a tuple, rclpy's array: it becomes a tuple); anything
+        else is returned unchanged for :meth:`check` to judge."""
+        kind = self.kind
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        if kind is list and not isinstance(value, (str, bytes)) and hasattr(value, "__iter__"):
+            return tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value)
+        return value
+
     def check(self, value: Any) -> str | None:
         """Reason why ``value`` is not acceptable, or None."""
         kind = self.kind
@@ -130,6 +142,15 @@ def elements_like(scalar: Any, default: Sequence[float], description: str) -> An
                     spec.low, spec.high)
 
 
+def redefault(base: type, name: str, default: Any = dataclasses.MISSING) -> Any:
+    """The field ``name`` of ``base`` (its spec, so one declaration), with another default if given
+    (a subclass's own tuning) or ``base``'s own."""
+    f = next(f for f in dataclasses.fields(base) if f.name == name)
+    if default is dataclasses.MISSING:
+        default = f.default
+    return field(default=default, metadata={"spec": f.metadata["spec"]})
+
+
 class ParameterGroup:
     """Mixin for the frozen parameter dataclasses: specs, validation, updates."""
 
@@ -166,24 +187,14 @@ class ParameterGroup:
         return self
 
     def updated(self, changes: Mapping[str, Any]):
-        """A validated copy with ``changes`` applied; nothing changes if any is invalid.
-
-        Integers given for float fields are accepted and converted (YAML writes ``1`` for 1.0).
-        """
+        """A validated copy with ``changes`` applied (coerced by :meth:`ParameterSpec.coerce`);
+        nothing changes if any is invalid."""
         known = {s.name: s for s in self.specs()}
         unknown = sorted(set(changes) - set(known))
         if unknown:
             raise ParameterError(f"unknown parameter(s) {', '.join(unknown)} for "
                                  f"{type(self).__name__}; known: {', '.join(known)}")
-        coerced = {}
-        for name, value in changes.items():
-            kind = known[name].kind
-            if kind is float and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if kind is list and isinstance(value, (list, tuple)):
-                value = tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                              for v in value)
-            coerced[name] = value
+        coerced = {name: known[name].coerce(value) for name, value in changes.items()}
         return dataclasses.replace(self, **coerced).validated()
 
     def as_dict(self) -> dict[str, Any]:
@@ -301,6 +312,14 @@ class PlantParameters(ParameterGroup):
         return self.inertia + self.payload_mass_kg * self.payload_lever_arm ** 2
 
 
+@dataclass(frozen=True)
+class ValveLimitParameters(ParameterGroup):
+    """The share of ``plant.*`` the controller declares (as ``plant.valve_limit``): one valve, one
+    limit, declared once in :class:`PlantParameters`."""
+
+    valve_limit: float = redefault(PlantParameters, "valve_limit")
+
+
 # ---------------------------------------------------------------------------------------
 # Loop timing, sensor, filter, reference
 # ---------------------------------------------------------------------------------------
@@ -375,265 +394,3 @@ class ReferenceParameters(ParameterGroup):
         if len(n) != 1:
             return ["sines_amplitudes_deg, sines_frequencies_hz and sines_phases must have equal length"]
         return []
-
-
-# ---------------------------------------------------------------------------------------
-# Controllers
-# ---------------------------------------------------------------------------------------
-def _proportional_gain(default: float) -> float:
-    return quantity(default, "Proportional gain k_s of the approaching term (15)", "V*s^2/rad", 0.0, 1.0)
-
-
-def redefault(base: type, name: str, default: Any) -> Any:
-    """The field ``name`` of ``base`` with another default (a subclass's own tuning)."""
-    spec = next(f.metadata["spec"] for f in dataclasses.fields(base) if f.name == name)
-    return field(default=default, metadata={"spec": spec})
-
-
-@dataclass(frozen=True)
-class SlidingModeParameters(ParameterGroup):
-    """Sliding surface (11), boundary layer (24) and the model parameters phi of (14)."""
-
-    c1: float = quantity(37000.0, "Sliding surface (11) coefficient c_1", "1/s^2", 0.0, 1.0e7)
-    c2: float = quantity(105.0, "Sliding surface (11) coefficient c_2", "1/s", 0.0, 1.0e5)
-    switching_gain: float = quantity(2.5e-3, "Switching gain eta_s of (15); must exceed the bound D of d_t",
-                                     "V", 0.0, 10.0)
-    boundary_layer: float = quantity(34.0, "Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15)",
-                                     "rad/s^2", 0.0, 1.0e6)
-    phi_1_initial: float = quantity(1.1e-6, "phi_1 of (9) used by (14) (the estimate at start when "
-                                    "adaptive; Table 3: 1.1e-6)", "V*s^3/rad", 0.0, 1.0)
-    phi_2_initial: float = quantity(0.30, "phi_2 of (9) used by (14) (the estimate at start when adaptive; "
-                                    "Table 3: 0.37)", "V*s/rad", 0.0, 100.0)
-    phi_3_initial: float = quantity(4.8e-4, "phi_3 of (9) used by (14) (the estimate at start when adaptive); "
-                                    "Table 2 implies 4.8e-4, Table 3 prints 9.6e-3", "V*s^2/rad", 0.0, 10.0)
-
-
-@dataclass(frozen=True)
-class SmcParameters(SlidingModeParameters):
-    """Exponential-reaching SMC baseline of Sec. IV: (16) with fixed phi and fixed k_s.
-
-    Tuned on its own: with AFSMC's c1, c2 and a fixed k_s it reaches 1.7 deg with 10 kg, its
-    fixed phi_1 being then 8 times too small.
-    """
-
-    c1: float = redefault(SlidingModeParameters, "c1", 2.0e4)
-    c2: float = redefault(SlidingModeParameters, "c2", 150.0)
-    proportional_gain: float = _proportional_gain(1.0e-3)
-
-
-@dataclass(frozen=True)
-class AdaptiveParameters(SlidingModeParameters):
-    """Adaptation law (19) with projection (21) onto [phi_min, phi_max] (Assumption 2)."""
-
-    gamma_1: float = quantity(1.0e-11, "Adaptation rate gamma_1 of (19)", "", 0.0, 1.0)
-    gamma_2: float = quantity(3.0e-5, "Adaptation rate gamma_2 of (19)", "", 0.0, 1.0)
-    gamma_3: float = quantity(2.3e-11, "Adaptation rate gamma_3 of (19)", "", 0.0, 1.0)
-    phi_1_min: float = quantity(1.1e-7, "Projection (21) lower bound of phi_1", "V*s^3/rad", 0.0, 1.0)
-    phi_1_max: float = quantity(1.1e-5, "Projection (21) upper bound of phi_1", "V*s^3/rad", 0.0, 1.0)
-    phi_2_min: float = quantity(3.7e-2, "Projection (21) lower bound of phi_2", "V*s/rad", 0.0, 100.0)
-    phi_2_max: float = quantity(3.7, "Projection (21) upper bound of phi_2", "V*s/rad", 0.0, 100.0)
-    phi_3_min: float = quantity(4.8e-5, "Projection (21) lower bound of phi_3", "V*s^2/rad", 0.0, 10.0)
-    phi_3_max: float = quantity(9.6e-4, "Projection (21) upper bound of phi_3", "V*s^2/rad", 0.0, 10.0)
-    adaptation_dead_zone: float = quantity(
-        100.0, "Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): "
-        "sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat "
-        "(bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly", "rad/s^2", 0.0, 1.0e6)
-
-    def cross_field_problems(self) -> list[str]:
-        out = []
-        for i in (1, 2, 3):
-            lo, x0, hi = (getattr(self, f"phi_{i}_{k}") for k in ("min", "initial", "max"))
-            if not lo <= hi:
-                out.append(f"phi_{i}_min ({lo:g}) must not exceed phi_{i}_max ({hi:g})")
-            elif not lo <= x0 <= hi:
-                out.append(f"phi_{i}_initial ({x0:g}) must lie in [phi_{i}_min, phi_{i}_max] = "
-                           f"[{lo:g}, {hi:g}] (projection (21) needs it)")
-        return out
-
-
-@dataclass(frozen=True)
-class AsmcParameters(AdaptiveParameters):
-    """ASMC (16): adaptive law (19)/(21), fixed k_s, sat(s/sigma) of (24)."""
-
-    proportional_gain: float = _proportional_gain(6.0e-4)
-
-
-@dataclass(frozen=True)
-class AfsmcParameters(AdaptiveParameters):
-    """AFSMC (25): adaptive law plus the fuzzy proportional gain k_fs of (22), Table 1."""
-
-    sliding_surface_scale: float = quantity(
-        150.0, "s that maps to 1 on the normalized fuzzy input axis (Fig. 3)", "rad/s^2", 1.0e-9, 1.0e9)
-    sliding_rate_scale: float = quantity(
-        3.0e4, "ds/dt that maps to 1 on the normalized fuzzy input axis (Fig. 3)", "rad/s^3", 1.0e-9, 1.0e12)
-    gain_min: float = quantity(3.5e-4, "k_fs for the output singleton ZO (Fig. 4: normalized 0)",
-                               "V*s^2/rad", 0.0, 1.0)
-    gain_max: float = quantity(8.6e-4, "k_fs for the output singleton VB (Fig. 4: normalized 1)",
-                               "V*s^2/rad", 0.0, 1.0)
-    sliding_rate_time_constant: float = quantity(
-        2.0e-3, "Low-pass time constant on the backward difference giving ds/dt", "s", 0.0, 1.0)
-
-    def cross_field_problems(self) -> list[str]:
-        out = super().cross_field_problems()
-        if self.gain_min > self.gain_max:
-            out.append(f"gain_min ({self.gain_min:g}) must not exceed gain_max ({self.gain_max:g})")
-        return out
-
-
-@dataclass(frozen=True)
-class PidParameters(ParameterGroup):
-    """PID baseline of Sec. IV on e = theta_d - x1.
-
-    Tuned default: the plant is close to an integrator (velocity ~ u / phi_2), so PI already makes
-    the loop type 2; derivative action only amplified sensor noise.  The paper's gains are in
-    config/paper_gains.yaml.
-    """
-
-    kp: float = quantity(6.0, "Proportional gain", "V/rad", 0.0, 1.0e5)
-    ki: float = quantity(1000.0, "Integral gain", "V/(rad*s)", 0.0, 1.0e6)
-    kd: float = quantity(0.0, "Derivative gain", "V*s/rad", 0.0, 1.0e3)
-    derivative_time_constant: float = quantity(2.0e-3, "First-order filter on the derivative term", "s",
-                                               0.0, 1.0)
-    output_limit: float = quantity(10.0, "Output clamp; the integrator stops while clamped (anti-windup)",
-                                   "V", 0.0, 100.0)
-
-
-CONTROLLER_LAWS = ("afsmc", "asmc", "smc", "pid")
-
-
-DEFAULT_JOINT_NAME = "hip_joint"
-
-
-def _joint_name() -> str:
-    return quantity(DEFAULT_JOINT_NAME, "Joint name in the JointState messages (measured_joint_states, "
-                    "joint_states, reference); messages without this joint are dropped")
-
-
-def _spec_of(group: type, name: str) -> ParameterSpec:
-    return next(s for s in group.specs() if s.name == name)
-
-
-def _diagnostics_period() -> float:
-    return quantity(1.0, "Period of the node's report on /diagnostics (diagnostic_msgs/DiagnosticArray: loop rate, "
-                    "missed deadlines, rejected inputs by reason, watchdog state); 0 = no report", "s",
-                    0.0, 3600.0, read_only=True)
-
-
-def _realtime_priority() -> int:
-    return quantity(0, "Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads "
-                    "(the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs "
-                    "CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling",
-                    "", 0, 99, read_only=True)
-
-
-#: Filter and controller: the longest run of missed samples bridged before re-initialising.
-DEFAULT_MAX_MISSED_SAMPLES = 5
-
-
-def _max_missed_samples(bridged: str, jump: str, restart: str) -> int:
-    return quantity(
-        DEFAULT_MAX_MISSED_SAMPLES, f"Stamp checks of the input: a stamp up to this many missed samples after the "
-        f"last accepted one is a gap that {bridged}; a longer jump {jump}; a stamp repeating the last (within half "
-        "a sample period) or earlier than it is dropped, unless more than this many consecutive messages are "
-        f"earlier (the source restarted: {restart})", "samples", 1, 1000)
-
-
-@dataclass(frozen=True)
-class PlantNodeParameters(ParameterGroup):
-    """plant_sim's own parameters (declared without prefix; the pure core ignores them)."""
-
-    joint_name: str = _joint_name()
-    lockstep: bool = quantity(
-        False, "Lock-step simulated time: advance one sample only when the command answering the last one "
-        "has arrived, apply it at sample time + timing.computation_delay and publish /clock (the other nodes "
-        "then use use_sim_time). false: wall-clock timer, command applied from its measured arrival",
-        read_only=True)
-    lockstep_timeout: float = quantity(
-        1.0, "Lock-step: wall time to wait for the command answering a sample before proceeding with the "
-        "valve at null (each timeout is counted and logged)", "s", 1.0e-3, 3600.0)
-    clock_period: float = quantity(
-        0.01, "Lock-step: simulated time between two /clock messages, rounded to whole samples (up to "
-        "timing.sample_period: every sample). Each /clock costs every use_sim_time node a message and a "
-        "Python callback, which at every sample slows the lock-step graph markedly (benchmarks/"
-        "bench_graph.py prints both); the nodes' now() steps by this much, the loop itself runs on the "
-        "message stamps", "s", 0.0, 1.0)
-    diagnostics_period: float = _diagnostics_period()
-    invalid_command_policy: str = quantity(
-        "hold", "What a non-finite valve command (NaN, +-inf) is replaced by: hold = the last valid command, "
-        "null = 0 V; either way it is counted and does not feed the command watchdog, so a stream of them "
-        "nulls the valve after command_timeout", choices=("hold", "null"))
-    command_timeout: float = quantity(
-        0.01, "Real time: with no valid valve command for this long the valve goes to null (0 V) until "
-        "commands return (counted, reported on /diagnostics); checked at every tick", "s", 1.0e-3, 60.0)
-    command_resume_samples: int = quantity(
-        3, "Real time: after the command watchdog tripped, the valve stays at null until valid commands have "
-        "answered this many consecutive samples, so that a straggler of a dead controller (a command "
-        "delivered late, or a burst of queued ones within one sample) does not move it; 1 = the first valid "
-        "command resumes", "", 1, 1000)
-    realtime_priority: int = _realtime_priority()
-
-
-@dataclass(frozen=True)
-class FilterNodeParameters(ParameterGroup):
-    """angle_filter's own parameters (declared without prefix)."""
-
-    joint_name: str = _joint_name()
-    max_missed_samples: int = _max_missed_samples(
-        "is bridged (the missed readings interpolated linearly, the estimator advanced once per sample)",
-        "re-initialises the estimator", "the estimator is re-initialised")
-    position_min: float = quantity(
-        -math.pi, "Plausibility check: a reading below this angle is not a joint angle (a faulty sensor or "
-        "message) and is dropped (rejected.out_of_range); by default the sensor's own range", "rad",
-        -2 * math.pi, 0.0)
-    position_max: float = quantity(
-        math.pi, "Plausibility check: a reading above this angle is dropped (rejected.out_of_range)", "rad",
-        0.0, 2 * math.pi)
-    diagnostics_period: float = _diagnostics_period()
-    realtime_priority: int = _realtime_priority()
-
-    def cross_field_problems(self) -> list[str]:
-        return [] if self.position_min < self.position_max else ["position_min must be below position_max"]
-
-
-_VALVE_LIMIT = _spec_of(PlantParameters, "valve_limit")
-
-
-@dataclass(frozen=True)
-class ControllerNodeParameters(ParameterGroup):
-    """controller's own parameters (declared without prefix): the law, the output clamp, the watchdog."""
-
-    law: str = quantity("afsmc", "Control law: afsmc (25), asmc (16), smc (exponential reaching), pid",
-                        choices=CONTROLLER_LAWS)
-    joint_name: str = _joint_name()
-    valve_limit: float = quantity(
-        _VALVE_LIMIT.default, "Output clamp |u| <= valve_limit of the published command; set it to the "
-        "plant's plant.valve_limit", _VALVE_LIMIT.unit, _VALVE_LIMIT.low, _VALVE_LIMIT.high)
-    estimate_timeout: float = quantity(
-        0.005, "Watchdog: with no valid joint_states for this long the controller publishes 0 V on "
-        "valve_command (again every half timeout; the check timer restarts at every estimate, so it only runs "
-        "once they stop) until estimates return, then resumes with the law's "
-        "sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when "
-        "use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands)", "s",
-        1.0e-3, 60.0, read_only=True)
-    resume_ramp_time: float = quantity(
-        0.05, "Re-engagement after the estimate watchdog tripped: the published command is the law's output "
-        "scaled from 0 to 1 linearly over this time (estimate stamps) from the first estimate back, so that a "
-        "tracking error grown during the outage is not answered by a step; 0 = no ramp", "s", 0.0, 5.0)
-    max_missed_samples: int = _max_missed_samples(
-        "the law treats as consecutive samples (the reference still follows the stamp)",
-        "first clears the law's sample-to-sample memory (phi_hat kept)",
-        "the reference restarts from that stamp and the law is reset, phi_hat included")
-    diagnostics_period: float = _diagnostics_period()
-    realtime_priority: int = _realtime_priority()
-
-
-# The parameter groups each node declares, by ROS parameter prefix ("" = no prefix).
-# ROS nodes, parameter files and the pure-core engine all read this one table.
-NODE_PARAMETER_GROUPS: dict[str, dict[str, type[ParameterGroup]]] = {
-    "plant_sim": {"": PlantNodeParameters, "timing": TimingParameters, "plant": PlantParameters,
-                  "sensor": SensorParameters},
-    "angle_filter": {"": FilterNodeParameters, "timing": TimingParameters, "filter": FilterParameters},
-    "controller": {"": ControllerNodeParameters, "timing": TimingParameters, "reference": ReferenceParameters,
-                   "afsmc": AfsmcParameters, "asmc": AsmcParameters, "smc": SmcParameters,
-                   "pid": PidParameters},
-}

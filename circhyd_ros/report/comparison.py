@@ -30,9 +30,9 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from ..core.control.registry import LAWS
 from .formatting import csv_text, json_safe
 
-LAWS = ("pid", "smc", "asmc", "afsmc")
 GAIN_SETS = ("tuned", "paper")
 CASES = {1: 0.0, 2: 10.0}
 PAPER_GAINS_FILE = "paper_gains.yaml"
@@ -138,12 +138,10 @@ CSV_COLUMNS = tuple(RunOutcome(RunSpec(1, "pid", "tuned"), "ok").row())
 def comparison_runs(laws: Iterable[str] = LAWS, gains: Iterable[str] = GAIN_SETS,
                     cases: Iterable[int] = tuple(CASES), duration: float = 40.0) -> list[RunSpec]:
     """Every (case, gain set, law) run, Case 1 first, tuned before paper gains."""
-    from ..core.controllers import CONTROLLERS
-
     laws, gains, cases = list(laws), list(gains), list(cases)
-    unknown = [law for law in laws if law not in CONTROLLERS]
+    unknown = [law for law in laws if law not in LAWS]
     if unknown:
-        raise ValueError(f"unknown controller law(s) {', '.join(unknown)}; choose from {', '.join(CONTROLLERS)}")
+        raise ValueError(f"unknown controller law(s) {', '.join(unknown)}; choose from {', '.join(LAWS)}")
     bad = [g for g in gains if g not in GAIN_SETS]
     if bad:
         raise ValueError(f"unknown gain set(s) {', '.join(bad)}; choose from {', '.join(GAIN_SETS)}")
@@ -185,8 +183,8 @@ def run_one(spec: RunSpec, record: Callable | None = None, output_dir: str | Pat
             abort_error_deg: float | None = ABORT_ERROR_DEG) -> RunOutcome:
     """Simulate one run (never raises: a failure is an outcome with status 'failed')."""
     from ..core.closed_loop import simulate
-    from ..core.config_files import experiment_from_files
-    from ..core.controllers import make_controller
+    from ..core.control.registry import make_controller
+    from ..ros.node_params import experiment_from_files
 
     started = time.perf_counter()
     outcome = RunOutcome(spec, "ok")

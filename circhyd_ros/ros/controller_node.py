@@ -5,7 +5,7 @@ For each ``joint_states`` message (x1 = position, x2 = velocity, x3 = effort, se
 clock: t = k * sample_period with k = round((stamp - first stamp) / sample_period), which makes
 lock-step runs deterministic and real-time runs follow the plant's sample grid.  It publishes
 
-* ``valve_command`` (std_msgs/Float64, V): always finite and within ``valve_limit``;
+* ``valve_command`` (std_msgs/Float64, V): always finite and within ``plant.valve_limit``;
 * ``reference`` (sensor_msgs/JointState, same stamp): position = theta_d (rad), velocity =
   dtheta_d/dt (rad/s), effort = d^2theta_d/dt^2 (rad/s^2, not a torque);
 * ``controller/diagnostics`` (std_msgs/Float64MultiArray, labelled
@@ -46,7 +46,7 @@ stream of them nor before the first) checks the age of the last accepted estimat
 ``estimate_timeout`` (default 5 ms) the controller publishes 0 V at once and at every further check
 (``watchdog: tripped``, level ERROR, ``watchdog_trips``, ``null_commands``). The first accepted
 estimate afterwards resumes control with
-:meth:`~circhyd_ros.core.controllers.Controller.reset_memory`: the ds/dt backward difference and its
+:meth:`~circhyd_ros.core.control.base.Controller.reset_memory`: the ds/dt backward difference and its
 low-pass (sliding-mode laws), the PID integrator, derivative filter and previous error are cleared;
 phi_hat (bounded by the projection (21)) and the reference time origin are kept, so theta_d
 continues at the stamp. After a long outage the error can be large, so the command re-engages over
@@ -68,15 +68,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from ..core.controllers import Controller, make_controller
+from ..core.control.base import Controller
+from ..core.control.registry import make_controller
 from ..core.differentiators import StateEstimate
-from ..core.params import NODE_PARAMETER_GROUPS, ReferenceParameters, TimingParameters
+from ..core.params import ReferenceParameters, TimingParameters, ValveLimitParameters
 from ..core.reference import trajectory_from_params
 from . import cdr
 from . import interfaces as names
 from .health import (LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
                      matched, steady_clock, steady_ns)
-from .node_parameters import ROS_NODE_PARAMETER_GROUPS, ControllerNodeParameters
+from .node_params import NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node, use_realtime_priority
 
@@ -94,10 +95,11 @@ class ControllerNode(LogsFinalCounters, Node):
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        self._params = NodeParameters.of_node(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
+        self._params = NodeParameters.of_node(self, NODE_PARAMETER_GROUPS[NODE_NAME])
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)
         self._local: ControllerNodeParameters = value(ControllerNodeParameters)
+        self._valve_limit = value(ValveLimitParameters).valve_limit
         self._period_ns = names.period_ns(self._timing.sample_period)
         self._trajectory = trajectory_from_params(value(ReferenceParameters))
         self.law = self._local.law
@@ -135,7 +137,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self._watchdog_timer.cancel()         # nothing to watch before the first estimate (waiting)
         use_realtime_priority(self, self._local.realtime_priority)
         self.get_logger().info(f"controller ready: law {self.law}, reference {value(ReferenceParameters).kind}, "
-                               f"joint {self._local.joint_name!r}, valve limit {self._local.valve_limit:g} V")
+                               f"joint {self._local.joint_name!r}, valve limit {self._valve_limit:g} V")
 
     @property
     def dropped(self) -> int:
@@ -155,7 +157,7 @@ class ControllerNode(LogsFinalCounters, Node):
                 "published.reference": self.published[names.REFERENCE],
                 "published.diagnostics": self.published[names.CONTROLLER_DIAGNOSTICS],
                 "last_command_v": self._last_command,
-                "valve_limit_v": self._local.valve_limit, "time_base": "sim" if self._sim_time else "steady",
+                "valve_limit_v": self._valve_limit, "time_base": "sim" if self._sim_time else "steady",
                 "max_missed_samples": self._local.max_missed_samples}
 
     def connected(self) -> bool:
@@ -168,7 +170,7 @@ class ControllerNode(LogsFinalCounters, Node):
 
     def _make(self, law: str) -> Controller:
         group = self._params.value(NODE_PARAMETER_GROUPS[NODE_NAME][law])
-        return make_controller(law, group, self._timing.sample_period, self._local.valve_limit)
+        return make_controller(law, group, self._timing.sample_period, self._valve_limit)
 
     # -- parameters ----------------------------------------------------------------------
     def _apply_changes(self) -> None:
@@ -184,8 +186,9 @@ class ControllerNode(LogsFinalCounters, Node):
             elif cls is ControllerNodeParameters:
                 self._local = group
                 self._codec = cdr.JointStateCodec([group.joint_name], cdr.ARRAYS)
-                self.controller.valve_limit = group.valve_limit
                 self._stamps.max_missed = group.max_missed_samples
+            elif cls is ValveLimitParameters:
+                self._valve_limit = self.controller.valve_limit = group.valve_limit
         selection = changes.get(ControllerNodeParameters)
         if selection is not None and selection.law != self.law:
             self.get_logger().info(f"control law {self.law} -> {selection.law} (starts from its initial state)")
@@ -199,7 +202,7 @@ class ControllerNode(LogsFinalCounters, Node):
     # -- loop ----------------------------------------------------------------------------
     def _publish_command(self, u: float) -> bytes:
         """Publish ``u`` (finite, within valve_limit); the serialized command."""
-        limit = self._local.valve_limit
+        limit = self._valve_limit
         u = min(max(u, -limit), limit) if math.isfinite(u) else 0.0      # belt and braces
         self._last_command = u
         data = cdr.encode_float64(u)

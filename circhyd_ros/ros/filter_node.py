@@ -47,7 +47,7 @@ from ..core.params import FilterParameters, TimingParameters
 from . import cdr
 from . import interfaces as names
 from .health import LastExchange, LogsFinalCounters, NodeHealth, StampSequence, accept_joint_state, matched
-from .node_parameters import ROS_NODE_PARAMETER_GROUPS, FilterNodeParameters
+from .node_params import NODE_PARAMETER_GROUPS, FilterNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node, use_realtime_priority
 
@@ -65,7 +65,7 @@ class AngleFilter(LogsFinalCounters, Node):
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        self._params = NodeParameters.of_node(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
+        self._params = NodeParameters.of_node(self, NODE_PARAMETER_GROUPS[NODE_NAME])
         self._timing: TimingParameters = self._params.value(TimingParameters)
         self._filter_params: FilterParameters = self._params.value(FilterParameters)
         self._local: FilterNodeParameters = self._params.value(FilterNodeParameters)

@@ -26,14 +26,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ..core.closed_loop import SERIES, ExperimentConfig, SimulationResult, experiment_metrics
-from ..core.controllers import CONTROLLERS
-from ..core.params import NODE_PARAMETER_GROUPS, ParameterError, ParameterGroup
+from ..core.control.registry import LAWS
+from ..core.params import ParameterError, ParameterGroup, ValveLimitParameters
 from . import cdr
 from . import interfaces as names
 from .controller_node import ControllerNode
 from .filter_node import AngleFilter
-from .node_parameters import (DEFAULT_JOINT_NAME, ControllerNodeParameters, FilterNodeParameters,
-                              PlantNodeParameters)
+from .node_params import DEFAULT_JOINT_NAME, ControllerNodeParameters, FilterNodeParameters, PlantNodeParameters
 from .parameters import parameter_overrides
 from .plant_node import PlantSimulator
 from .runtime import freeze_startup_objects, make_executor, spin_for, spin_until
@@ -66,7 +65,7 @@ def node_overrides(config: ExperimentConfig, *, lockstep: bool,
 
     ``node_parameters``: each node's own group (``PlantNodeParameters``... by node name, e.g. from
     parameter files), defaults where missing; the experiment decides the plant's ``lockstep``, the
-    controller's ``law`` and its ``valve_limit`` (the plant's: one valve, one limit).
+    controller's ``law``; the controller's ``plant.valve_limit`` is the plant's (one valve, one limit).
     """
     local = dict(node_parameters or {})
     groups: dict[str, dict[str, ParameterGroup]] = {
@@ -75,16 +74,15 @@ def node_overrides(config: ExperimentConfig, *, lockstep: bool,
         "angle_filter": {"timing": config.timing, "filter": config.filter,
                          "": local.get("angle_filter", FilterNodeParameters())},
         "controller": {"timing": config.timing, "reference": config.reference,
-                       "": local.get("controller", ControllerNodeParameters()).updated(
-                           {"law": config.law, "valve_limit": config.plant.valve_limit})},
+                       "plant": ValveLimitParameters(config.plant.valve_limit),
+                       "": local.get("controller", ControllerNodeParameters()).updated({"law": config.law})},
     }
     joints = {node: g[""].joint_name for node, g in groups.items()}
     if len(set(joints.values())) != 1:
         raise ParameterError(f"joint_name must be the same for the three nodes (got {joints})")
-    for prefix, cls in NODE_PARAMETER_GROUPS["controller"].items():
-        if prefix in CONTROLLERS:
-            params = config.controllers.get(prefix)
-            groups["controller"][prefix] = params if isinstance(params, cls) else cls()
+    for law, cls in LAWS.items():
+        params = config.controllers.get(law)
+        groups["controller"][law] = params if isinstance(params, cls.parameter_class) else cls.parameter_class()
     out = {node: parameter_overrides(g) for node, g in groups.items()}
     if lockstep:
         for node in ("angle_filter", "controller"):

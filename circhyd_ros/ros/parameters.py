@@ -1,7 +1,7 @@
 """ROS parameters declared from the core's parameter specs; validated with reasons; applied between steps.
 
 :class:`NodeParameters` declares every field of a node's parameter groups
-(:data:`~circhyd_ros.ros.node_parameters.ROS_NODE_PARAMETER_GROUPS`) as a ROS parameter named
+(:data:`~circhyd_ros.ros.node_params.NODE_PARAMETER_GROUPS`) as a ROS parameter named
 ``prefix.field`` (``field`` when the prefix is empty), with a ParameterDescriptor built from its
 :class:`~circhyd_ros.core.params.ParameterSpec`: description with the unit, FloatingPointRange /
 IntegerRange from the bounds, ``read_only``, allowed choices in ``additional_constraints``.
@@ -36,7 +36,7 @@ from __future__ import annotations
 import difflib
 import sys
 import threading
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -123,11 +123,11 @@ class NodeParameters:
     node:
         The node; its overrides must be known (they are, once ``Node.__init__`` returned).
     groups:
-        ``(prefix, group class)`` pairs; each class at most once, no two ROS names alike.
+        Group class by ROS prefix (``""``: none); each class at most once.
     """
 
     @classmethod
-    def of_node(cls, node: Node, groups: Sequence[tuple[str, type[ParameterGroup]]]) -> NodeParameters:
+    def of_node(cls, node: Node, groups: Mapping[str, type[ParameterGroup]]) -> NodeParameters:
         """``cls(node, groups)`` called from a node's ``__init__``: on a bad override the node is
         destroyed before the error propagates, so no half-built node is left behind."""
         try:
@@ -136,13 +136,13 @@ class NodeParameters:
             node.destroy_node()
             raise
 
-    def __init__(self, node: Node, groups: Sequence[tuple[str, type[ParameterGroup]]]):
+    def __init__(self, node: Node, groups: Mapping[str, type[ParameterGroup]]):
         self._node = node
         self._logger = node.get_logger()
         self._lock = threading.Lock()
         self._prefix: dict[type[ParameterGroup], str] = {}
         self._index: dict[str, tuple[type[ParameterGroup], ParameterSpec]] = {}
-        for prefix, cls in groups:
+        for prefix, cls in groups.items():
             if cls in self._prefix:
                 raise ValueError(f"parameter group {cls.__name__} listed twice")
             self._prefix[cls] = prefix

@@ -93,7 +93,7 @@ from ..core.sensor import AngleSensor
 from . import cdr
 from . import interfaces as names
 from .health import LogsFinalCounters, NodeHealth, Watchdog, matched
-from .node_parameters import ROS_NODE_PARAMETER_GROUPS, PlantNodeParameters
+from .node_params import NODE_PARAMETER_GROUPS, PlantNodeParameters
 from .parameters import NodeParameters
 from .runtime import run_node, use_realtime_priority
 
@@ -200,7 +200,7 @@ class PlantSimulator(LogsFinalCounters, Node):
     def __init__(self, *, autostart: bool = True, max_samples: int | None = None,
                  stats_window: int = 10_000, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        self._params = NodeParameters.of_node(self, ROS_NODE_PARAMETER_GROUPS[NODE_NAME])
+        self._params = NodeParameters.of_node(self, NODE_PARAMETER_GROUPS[NODE_NAME])
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)
         self._local: PlantNodeParameters = value(PlantNodeParameters)

@@ -13,7 +13,7 @@ from pathlib import Path
 from ..bag import qos as qos_yaml
 from ..bag.writer import McapBagWriter, RecordingSummary
 from ..core.closed_loop import ExperimentConfig, SimulationResult
-from ..core.params import DEFAULT_JOINT_NAME
+from .node_params import DEFAULT_JOINT_NAME
 from . import cdr
 from . import interfaces as names
 from .recorder_node import RUN_FILE  # noqa: F401  (re-exported for run_experiment)

@@ -8,7 +8,7 @@ import pytest
 
 from circhyd_ros.cli.run_experiment import main
 from circhyd_ros.core.closed_loop import simulate
-from circhyd_ros.core.config_files import experiment_from_files
+from circhyd_ros.ros.node_params import experiment_from_files
 
 REQUIRED = ("max_abs_error_deg", "rms_error_deg", "rms_u_v", "max_abs_u_v", "saturation_fraction",
             "chattering_v_per_step", "phi_hat_final", "controller", "payload_kg", "duration_s")
@@ -114,7 +114,7 @@ def test_ros_engine_gives_each_node_its_own_parameters_from_the_files(tmp_path, 
                  "/**/plant_sim:\n  ros__parameters:\n    clock_period: 0.001\n    lockstep: false\n"
                  "/**/angle_filter:\n  ros__parameters:\n    max_missed_samples: 7\n")
     config = experiment_from_files([f], duration=0.2)
-    local = node_parameters([f], config.plant.valve_limit)
+    local = node_parameters([f])
     overrides = {node: {p.name: p.value for p in params}
                  for node, params in node_overrides(config, lockstep=True, node_parameters=local).items()}
     assert overrides["controller"]["estimate_timeout"] == 0.02 and overrides["angle_filter"]["max_missed_samples"] == 7
@@ -125,14 +125,27 @@ def test_ros_engine_gives_each_node_its_own_parameters_from_the_files(tmp_path, 
     assert "max |e|" in capfd.readouterr().out        # (capfd: rclpy.init wants a real stderr)
 
 
-@pytest.mark.parametrize("content, message", [
-    ("/**/controller:\n  ros__parameters:\n    valve_limit: 2.0\n", "differs from plant_sim plant.valve_limit"),
-    ("/**/controller:\n  ros__parameters:\n    joint_name: knee\n", "joint_name must be the same"),
-])
-def test_ros_engine_rejects_node_parameters_it_cannot_honour(tmp_path, capsys, content, message):
+def test_ros_engine_rejects_node_parameters_it_cannot_honour(tmp_path, capsys):
     f = tmp_path / "bad.yaml"
-    f.write_text(content)
+    f.write_text("/**/controller:\n  ros__parameters:\n    joint_name: knee\n")
     assert main(["--engine", "ros", "--duration", "0.1", "--params-file", str(f)]) == 2
     err = capsys.readouterr().err
-    assert message in err and len(err.strip().splitlines()) == 1
+    assert "joint_name must be the same" in err and len(err.strip().splitlines()) == 1
     assert main(["--duration", "0.1", "--params-file", str(f), "--quiet"]) == 0     # the core has no nodes
+
+
+@pytest.mark.parametrize("engine", ["core", "ros"])
+@pytest.mark.parametrize("content, message", [
+    ("/**/controller:\n  ros__parameters:\n    plant:\n      valve_limit: 2.0\n",
+     "plant.valve_limit must be equal for plant_sim, controller (got 10.0, 2.0)"),
+    ("/**/angle_filter:\n  ros__parameters:\n    timing:\n      sample_period: 0.002\n",
+     "timing.sample_period must be equal for plant_sim, angle_filter, controller (got 0.001, 0.002, 0.001)"),
+    ("/**/controller:\n  ros__parameters:\n    valve_limit: 2.0\n",
+     "unknown parameter(s) for node controller: valve_limit"),      # the clamp is plant.valve_limit
+])
+def test_parameters_several_nodes_declare_must_agree(tmp_path, capsys, engine, content, message):
+    f = tmp_path / "bad.yaml"
+    f.write_text(content)
+    assert main(["--engine", engine, "--duration", "0.1", "--params-file", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from circhyd_ros.core.closed_loop import simulate
-from circhyd_ros.core.config_files import experiment_from_files
+from circhyd_ros.ros.node_params import experiment_from_files
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 

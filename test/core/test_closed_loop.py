@@ -7,8 +7,12 @@ import numpy as np
 import pytest
 
 from circhyd_ros.core.closed_loop import SERIES, ExperimentConfig, simulate
-from circhyd_ros.core.params import (AfsmcParameters, AsmcParameters, FilterParameters, PidParameters,
-                                     ReferenceParameters, SensorParameters, SmcParameters, TimingParameters)
+from circhyd_ros.core.control.registry import LAWS
+from circhyd_ros.core.control.afsmc import AfsmcParameters
+from circhyd_ros.core.control.asmc import AsmcParameters
+from circhyd_ros.core.control.pid import PidParameters
+from circhyd_ros.core.control.smc import SmcParameters
+from circhyd_ros.core.params import FilterParameters, ReferenceParameters, SensorParameters, TimingParameters
 
 PAPER_SINE = ReferenceParameters(kind="sine", amplitude_deg=20.0, frequency_hz=0.25, offset_deg=0.0)
 EXACT_SENSOR = SensorParameters(adc_bits=32, noise_std=0.0, seed=1)
@@ -55,7 +59,7 @@ def test_afsmc_tracks_the_papers_sine_on_the_reduced_model(plant_params):
     assert np.max(np.abs(result["reference"])) == pytest.approx(20.0 * math.pi / 180.0, rel=1e-6)
 
 
-@pytest.mark.parametrize("law", ["asmc", "smc", "pid"])
+@pytest.mark.parametrize("law", [law for law in LAWS if law != "afsmc"])      # afsmc: the test above
 def test_every_law_runs_the_reduced_model_stably(plant_params, law):
     m = simulate(config(plant_params, law=law, duration=2.0)).metrics
     assert m["finite"] and m["controller"] == law

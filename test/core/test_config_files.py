@@ -5,8 +5,12 @@ import textwrap
 
 import pytest
 
-from circhyd_ros.core.config_files import flatten, load_groups, node_values, read_parameter_file, split_groups
+from circhyd_ros.core.config_files import flatten, node_values, read_parameter_file, split_groups
 from circhyd_ros.core.params import FilterParameters, ParameterError, TimingParameters
+from circhyd_ros.ros.node_params import NODE_PARAMETER_GROUPS
+from circhyd_ros.ros.node_params import load_node_groups as load_groups
+
+FILTER_GROUPS = NODE_PARAMETER_GROUPS["angle_filter"]
 
 
 def write(tmp_path, text, name="params.yaml"):
@@ -101,8 +105,8 @@ def test_unknown_key_is_rejected_naming_it(tmp_path):
     with pytest.raises(ParameterError, match=r"unknown parameter\(s\) for node controller: afsmc\.c3$"):
         load_groups([path], "controller")
     with pytest.raises(ParameterError, match=r"unknown parameter\(s\) for node angle_filter: filter\.bandwith_hz, gain"):
-        split_groups("angle_filter", {"filter.bandwith_hz": 1.0, "gain": 2.0})
-    loose = split_groups("angle_filter", {"filter.bandwith_hz": 1.0}, strict=False)
+        split_groups("angle_filter", {"filter.bandwith_hz": 1.0, "gain": 2.0}, FILTER_GROUPS)
+    loose = split_groups("angle_filter", {"filter.bandwith_hz": 1.0}, FILTER_GROUPS, strict=False)
     assert loose == {"": {}, "timing": {}, "filter": {}}
 
 

@@ -9,15 +9,20 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from circhyd_ros.core.controllers import (CONTROLLERS, Afsmc, Asmc, Pid, Smc, make_controller,
-                                          saturation)
+from circhyd_ros.core.control.afsmc import Afsmc, AfsmcParameters
+from circhyd_ros.core.control.asmc import Asmc, AsmcParameters
+from circhyd_ros.core.control.base import saturation
+from circhyd_ros.core.control.pid import Pid, PidParameters
+from circhyd_ros.core.control.registry import LAWS, make_controller
+from circhyd_ros.core.control.smc import Smc, SmcParameters
 from circhyd_ros.core.differentiators import StateEstimate
 from circhyd_ros.core.fuzzy import normalized_gain
-from circhyd_ros.core.params import (AfsmcParameters, AsmcParameters, PidParameters, SmcParameters)
 from circhyd_ros.core.reference import ReferenceSample
 
 T = 1.0e-3
 LIMIT = 7.5
+#: The laws whose phi_hat adapts (19)/(21).
+ADAPTIVE_LAWS = [law for law, cls in LAWS.items() if getattr(cls, "adaptive", False)]
 
 SLIDING = dict(c1=3600.0, c2=120.0, switching_gain=5.0e-3, boundary_layer=0.5,
                phi_1_initial=1.1e-6, phi_2_initial=0.37, phi_3_initial=4.8e-4)
@@ -77,7 +82,7 @@ STEP = st.tuples(st.tuples(FINITE, FINITE, FINITE), st.tuples(FINITE, FINITE, FI
 
 # --- any input ---------------------------------------------------------------------------
 @settings(max_examples=150, deadline=None, derandomize=True)
-@given(st.sampled_from(sorted(CONTROLLERS)), st.lists(STEP, min_size=1, max_size=8))
+@given(st.sampled_from(sorted(LAWS)), st.lists(STEP, min_size=1, max_size=8))
 def test_output_is_finite_and_within_the_valve_limits(law, steps):
     c = controller(law)
     for e, r in steps:
@@ -89,7 +94,7 @@ def test_output_is_finite_and_within_the_valve_limits(law, steps):
 
 
 @settings(max_examples=100, deadline=None, derandomize=True)
-@given(st.sampled_from(["asmc", "afsmc"]), st.lists(STEP, min_size=1, max_size=12), st.integers(0, 2 ** 16))
+@given(st.sampled_from(ADAPTIVE_LAWS), st.lists(STEP, min_size=1, max_size=12), st.integers(0, 2 ** 16))
 def test_phi_hat_never_leaves_its_projection_bounds(law, steps, seed):
     """Fast adaptation and narrow bounds, so that the projection (21) is what keeps phi_hat in."""
     bounds = dict(phi_1_min=1.0e-6, phi_1_max=1.2e-6, phi_2_min=0.3, phi_2_max=0.4,
@@ -199,7 +204,7 @@ def test_afsmc_gain_is_the_fuzzy_gain_of_22():
     assert p.gain_min <= out2.proportional_gain <= p.gain_max
 
 
-@pytest.mark.parametrize("law", sorted(CONTROLLERS))
+@pytest.mark.parametrize("law", sorted(LAWS))
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_positive_error_gives_positive_command(law, sign):
     c = controller(law)
@@ -209,11 +214,11 @@ def test_positive_error_gives_positive_command(law, sign):
 
 
 # --- state: reset, set_params ------------------------------------------------------------
-@pytest.mark.parametrize("law", sorted(CONTROLLERS))
+@pytest.mark.parametrize("law", sorted(LAWS))
 def test_reset_restores_the_initial_state(law):
     c, fresh = controller(law), controller(law)
     outputs(c, random_steps(1))
-    if law in ("asmc", "afsmc"):
+    if law in ADAPTIVE_LAWS:
         assert c.phi_hat != fresh.phi_hat
     c.reset()
     if law != "pid":
@@ -223,7 +228,7 @@ def test_reset_restores_the_initial_state(law):
     assert outputs(c, steps) == outputs(fresh, steps)
 
 
-@pytest.mark.parametrize("law", ["asmc", "afsmc"])
+@pytest.mark.parametrize("law", ADAPTIVE_LAWS)
 def test_set_params_keeps_the_estimates_and_clips_them_into_new_bounds(law):
     c = controller(law, gamma_2=1.0e-2)
     outputs(c, random_steps(3))

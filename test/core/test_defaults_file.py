@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from circhyd_ros.cli.write_defaults import HEADER, main
-from circhyd_ros.core.config_files import defaults_document, load_groups
-from circhyd_ros.core.params import NODE_PARAMETER_GROUPS
+from circhyd_ros.cli.write_defaults import defaults_document
+from circhyd_ros.ros.node_params import NODE_PARAMETER_GROUPS, load_node_groups
 
 DEFAULTS = Path(__file__).resolve().parents[2] / "config" / "defaults.yaml"
 
@@ -19,7 +19,7 @@ def test_defaults_file_is_up_to_date():
 
 def test_defaults_file_loads_back_to_the_code_defaults():
     for node, groups in NODE_PARAMETER_GROUPS.items():
-        loaded = load_groups([DEFAULTS], node)
+        loaded = load_node_groups([DEFAULTS], node)
         for prefix, cls in groups.items():
             assert loaded[prefix] == cls(), f"{node}/{prefix}"
 

@@ -34,9 +34,11 @@ import math
 import numpy as np
 import pytest
 
-from circhyd_ros.core.controllers import Afsmc, Asmc, saturation
+from circhyd_ros.core.control.afsmc import Afsmc, AfsmcParameters
+from circhyd_ros.core.control.asmc import Asmc, AsmcParameters
+from circhyd_ros.core.control.base import saturation
 from circhyd_ros.core.differentiators import StateEstimate
-from circhyd_ros.core.params import AfsmcParameters, AsmcParameters, TimingParameters
+from circhyd_ros.core.params import TimingParameters
 from circhyd_ros.core.plant import ReducedPlant
 from circhyd_ros.core.reference import ReferenceSample, SumOfSines
 

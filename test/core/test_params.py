@@ -7,10 +7,14 @@ import re
 
 import pytest
 
-from circhyd_ros.core.params import (NODE_PARAMETER_GROUPS, AdaptiveParameters, AfsmcParameters,
-                                     AsmcParameters, FilterParameters, ParameterError, ParameterGroup, PidParameters,
-                                     PlantParameters, ReferenceParameters, SensorParameters,
-                                     SlidingModeParameters, SmcParameters, TimingParameters)
+from circhyd_ros.core.control.afsmc import AfsmcParameters
+from circhyd_ros.core.control.asmc import AsmcParameters
+from circhyd_ros.core.control.pid import PidParameters
+from circhyd_ros.core.control.sliding_mode import AdaptiveParameters, SlidingModeParameters
+from circhyd_ros.core.control.smc import SmcParameters
+from circhyd_ros.core.params import (FilterParameters, ParameterError, ParameterGroup, PlantParameters,
+                                     ReferenceParameters, SensorParameters, TimingParameters)
+from circhyd_ros.ros.node_params import NODE_PARAMETER_GROUPS
 
 GROUPS = sorted({cls for groups in NODE_PARAMETER_GROUPS.values() for cls in groups.values()}
                 | {SlidingModeParameters, AdaptiveParameters}, key=lambda cls: cls.__name__)

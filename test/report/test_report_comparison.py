@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from circhyd_ros.cli import compare
+from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.report import comparison
 from circhyd_ros.report.comparison import (PAPER_REPORTED, RunOutcome, RunSpec, comparison_markdown,
                                            comparison_runs, run_comparison, run_one)
@@ -15,9 +16,9 @@ from circhyd_ros.report.comparison import (PAPER_REPORTED, RunOutcome, RunSpec, 
 
 def test_the_default_comparison_has_sixteen_runs():
     specs = comparison_runs()
-    assert len(specs) == 16 and len({s.slug for s in specs}) == 16
+    assert len(specs) == 4 * len(LAWS) and len({s.slug for s in specs}) == len(specs)
     assert {(s.case, s.payload_kg) for s in specs} == {(1, 0.0), (2, 10.0)}
-    assert {s.law for s in specs} == {"pid", "smc", "asmc", "afsmc"}
+    assert [s.law for s in specs[:len(LAWS)]] == list(LAWS)
     for s in specs:
         assert s.duration == 40.0
         if s.gains == "paper":

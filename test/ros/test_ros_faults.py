@@ -35,7 +35,7 @@ from circhyd_ros.bag.reader import BagReader
 from circhyd_ros.core.params import PlantParameters
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.ros.health import StampSequence, status_values
-from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters, PlantNodeParameters
+from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME, ControllerNodeParameters, PlantNodeParameters
 from circhyd_ros.ros.recorder_node import NODE_NAME as RECORDER_NODE_NAME
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

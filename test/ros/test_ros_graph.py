@@ -13,13 +13,14 @@ from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from circhyd_ros.core.closed_loop import SERIES, ExperimentConfig, default_controller_parameters, simulate
-from circhyd_ros.core.params import FilterParameters, ReferenceParameters, SmcParameters
+from circhyd_ros.core.control.smc import SmcParameters
+from circhyd_ros.core.params import FilterParameters, ReferenceParameters
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.ros import plant_node
 from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.graph import run_graph
-from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME
+from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME
 from circhyd_ros.ros.plant_node import PlantSimulator
 
 LOCKSTEP = [Parameter("lockstep", value=True)]
@@ -155,7 +156,7 @@ def test_topics_and_stamps(ros):
     truth = [names.decode_labelled(m) for m in seen["truth"]]
     assert list(truth[0]) == list(names.GROUND_TRUTH_FIELDS)
     assert [t["measured_angle"] for t in truth] == [m.position[0] for m in seen["measured"]]
-    limit = ctrl.get_parameter("valve_limit").value
+    limit = ctrl.get_parameter("plant.valve_limit").value
     assert all(math.isfinite(m.data) and abs(m.data) <= limit for m in seen["command"])
     assert plant.stats.timeouts == 0 and plant.finished
 

@@ -23,20 +23,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from circhyd_ros.core.controllers import Pid
+from circhyd_ros.core.control.pid import Pid
 from circhyd_ros.core.differentiators import TrackingFilter
 from circhyd_ros.core.params import FilterParameters, PlantParameters
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.health import StampSequence, ThrottledLog, Watchdog, status_values
-from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters
+from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME, ControllerNodeParameters
 from circhyd_ros.ros import plant_node
 from circhyd_ros.ros.plant_node import LoopStatistics, PlantSimulator, SampleWindow
 
 JOINT = DEFAULT_JOINT_NAME
 MS = 1_000_000
-LIMIT = ControllerNodeParameters().valve_limit
+LIMIT = PlantParameters().valve_limit
 TIMEOUT_NS = int(ControllerNodeParameters().estimate_timeout * 1e9)
 
 
@@ -822,9 +822,9 @@ def _value_for(spec):
 
 @st.composite
 def parameter_changes(draw, node_name):
-    from circhyd_ros.ros.node_parameters import ROS_NODE_PARAMETER_GROUPS
+    from circhyd_ros.ros.node_params import NODE_PARAMETER_GROUPS
     from circhyd_ros.ros.parameters import ros_name
-    specs = {ros_name(prefix, s.name): s for prefix, cls in ROS_NODE_PARAMETER_GROUPS[node_name]
+    specs = {ros_name(prefix, s.name): s for prefix, cls in NODE_PARAMETER_GROUPS[node_name].items()
              for s in cls.specs()}
     name = draw(st.sampled_from(sorted(specs)))
     return name, specs[name], draw(_value_for(specs[name]))
@@ -855,7 +855,7 @@ def test_hypothesis_parameters_never_raise_and_keep_outputs_safe(parameter_nodes
     k = data.draw(st.integers(0, 10 ** 6))
     _step_all(parameter_nodes, k)
     ctrl = parameter_nodes["controller"]
-    limit = ctrl.get_parameter("valve_limit").value
+    limit = ctrl.get_parameter("plant.valve_limit").value
     assert all(math.isfinite(u) for u in ctrl._command_pub.got)
     assert not ctrl._command_pub.got or abs(ctrl._command_pub.got[-1]) <= limit
     assert finite_output(parameter_nodes["angle_filter"]._pub.got)

@@ -11,12 +11,14 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from circhyd_ros.core.controllers import Afsmc, Pid
-from circhyd_ros.core.params import (AfsmcParameters, ParameterError, PlantParameters, TimingParameters)
+from circhyd_ros.core.control.afsmc import Afsmc, AfsmcParameters
+from circhyd_ros.core.control.pid import Pid
+from circhyd_ros.core.control.registry import LAWS
+from circhyd_ros.core.params import ParameterError, PlantParameters, TimingParameters
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
-from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ROS_NODE_PARAMETER_GROUPS
+from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME, NODE_PARAMETER_GROUPS
 from circhyd_ros.ros.parameters import ros_name
 from circhyd_ros.ros.plant_node import PlantSimulator
 
@@ -42,7 +44,7 @@ def controller(ros):
 
 def test_declared_from_specs(ros, controller):
     expected = {ros_name(prefix, spec.name): spec
-                for prefix, cls in ROS_NODE_PARAMETER_GROUPS["controller"] for spec in cls.specs()}
+                for prefix, cls in NODE_PARAMETER_GROUPS["controller"].items() for spec in cls.specs()}
     declared = set(controller._parameters)
     assert set(expected) <= declared
     c1 = controller.describe_parameter("afsmc.c1")
@@ -52,7 +54,7 @@ def test_declared_from_specs(ros, controller):
     spec = expected["afsmc.c1"]
     assert (rng.from_value, rng.to_value) == (spec.low, spec.high)
     law = controller.describe_parameter("law")
-    assert "afsmc, asmc, smc, pid" in law.additional_constraints
+    assert ", ".join(LAWS) in law.additional_constraints
     assert controller.describe_parameter("timing.sample_period").read_only
     assert controller.get_parameter("afsmc.c1").value == DEFAULT_C1
 
@@ -73,11 +75,11 @@ def test_valid_change_applies_at_next_step_and_is_logged(ros, controller, capfd)
     ("afsmc.switching_gain", math.nan, "range"),            # NaN
     ("pid.kp", 1.0e9, "out of range"),                      # above the maximum
     ("afsmc.phi_1_min", 1.0e-3, "phi_1_min"),               # phi_min > phi_max
-    ("law", "lqr", "must be one of afsmc, asmc, smc, pid"),  # unknown law
+    ("law", "lqr", "must be one of " + ", ".join(LAWS)),  # unknown law
     ("timing.sample_period", 2.0e-3, "read-only"),          # read_only
     ("afsmc.c1", True, "Wrong parameter type"),             # bool for a double
     ("reference.kind", "square", "must be one of"),
-    ("valve_limit", 0.0, "out of range"),
+    ("plant.valve_limit", 0.0, "out of range"),
     ("reference.sines_frequencies_hz", [-5.0, 1.0e9], "sines_frequencies_hz[0] = -5.0 is below its minimum"),
     ("reference.sines_amplitudes_deg", [10.0, 1.0e300], "sines_amplitudes_deg[1] = 1e+300 is above its maximum"),
 ])

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from circhyd_ros.ros import interfaces as names
-from circhyd_ros.ros.node_parameters import ControllerNodeParameters
+from circhyd_ros.core.params import PlantParameters
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MODULES = ("circhyd_ros.ros.controller_node", "circhyd_ros.ros.filter_node", "circhyd_ros.ros.plant_node")
@@ -48,7 +48,7 @@ def test_three_processes_exchange_data_and_stop_on_sigint(ros, mode):
         stamps = [names.stamp_to_ns(m.header.stamp) for m in states[-100:]]
         # on the 1 ms grid, rising (the plant skips the samples of ticks a stall made it miss)
         assert all(b > a and (b - a) % 1_000_000 == 0 for a, b in zip(stamps, stamps[1:]))
-        assert all(abs(m.data) <= ControllerNodeParameters().valve_limit for m in commands)
+        assert all(abs(m.data) <= PlantParameters().valve_limit for m in commands)
     finally:
         # One after the other, the plant first (in lock-step it would wait for answers): stopped at
         # the same instant, Fast DDS 2.14 can deadlock in a participant's teardown against a peer's
