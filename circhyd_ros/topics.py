@@ -5,6 +5,9 @@ helpers), the recorder and the rclpy-free report reader all take the names from 
 """
 from __future__ import annotations
 
+#: Elements of ``controller/diagnostics``: the row the control step builds, defined there.
+from .core.control.step import DIAGNOSTIC_FIELDS  # noqa: F401
+
 MEASURED_JOINT_STATES = "measured_joint_states"
 JOINT_STATES = "joint_states"
 VALVE_COMMAND = "valve_command"
@@ -23,10 +26,3 @@ LOOP_TOPICS = (MEASURED_JOINT_STATES, JOINT_STATES, VALVE_COMMAND, REFERENCE, CO
 #: rad/s^2, Pa, Pa, N*m, m, V) and the A/D reading published on measured_joint_states (rad).
 GROUND_TRUTH_FIELDS = ("stamp_sec", "stamp_nanosec", "angle", "velocity", "acceleration", "pressure_1",
                        "pressure_2", "load_torque", "spool_position", "applied_command", "measured_angle")
-#: Elements of ``controller/diagnostics``: the stamp of the sample answered, the ControlOutput
-#: (V, V, rad, rad/s^2, rad/s^3, phi_hat_1..3, V*s^2/rad, V, V) and the reference used (rad,
-#: rad/s, rad/s^2, rad/s^3).
-DIAGNOSTIC_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "error", "sliding_surface",
-                     "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
-                     "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
-                     "reference_jerk")

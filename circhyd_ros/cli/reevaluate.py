@@ -5,9 +5,10 @@
 Open loop and deterministic (pure core, no ROS graph): every ``measured_joint_states`` sample
 of the recording, in stamp order, once (a lock-step start may have re-sent sample 0: the copies
 and the answers to them are left out, as the nodes answer a re-send without stepping), goes
-through the angle filter and the controller built from
-the parameter files (``--controller`` picks the law), exactly as the filter and controller nodes
-process it; the reference is sampled at k * sample_period from the first stamp as the
+through the angle filter and the control step (:func:`~circhyd_ros.core.control.step.control_step`)
+with the controller built from the parameter files (``--controller`` picks the law), exactly as
+the filter and controller nodes process it (a non-finite command of the law: 0 V, the law reset);
+the reference is sampled at k * sample_period from the first stamp as the
 controller node does.  With the recording's own parameters the recorded commands come out again.
 
 Writes ``DIR/run.mcap``: every message of the recording plus the re-evaluated
@@ -34,7 +35,8 @@ from circhyd_ros.bag.reader import BagReader, BagReadError
 from circhyd_ros.bag.schema import DefinitionNotFoundError, message_definition
 from circhyd_ros.bag.writer import BagWriteError, McapBagWriter
 from circhyd_ros.core.control.registry import LAWS, make_controller
-from circhyd_ros.core.differentiators import StateEstimate, make_differentiator
+from circhyd_ros.core.control.step import DIAGNOSTIC_FIELDS, control_step
+from circhyd_ros.core.differentiators import make_differentiator
 from circhyd_ros.core.metrics import tracking_metrics
 from circhyd_ros.core.params import ParameterError
 from circhyd_ros.core.reference import trajectory_from_params
@@ -47,11 +49,6 @@ MEASURED = "measured_joint_states"
 COMMAND = "valve_command"
 DIAGNOSTICS = "controller/diagnostics"
 GROUND_TRUTH = "plant/ground_truth"
-#: Elements of the re-evaluated diagnostics: those of controller/diagnostics.
-DIAGNOSTIC_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "error", "sliding_surface",
-                     "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
-                     "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
-                     "reference_jerk")
 _LOOP_QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
              "deadline": {"sec": 9223372036, "nsec": 854775807}, "lifespan": {"sec": 9223372036, "nsec": 854775807},
              "liveliness": "automatic", "liveliness_lease_duration": {"sec": 9223372036, "nsec": 854775807},
@@ -135,21 +132,11 @@ def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: st
     u = np.empty(n)
     diags = []
     limit = config.plant.valve_limit
-    last = 0.0
     for k, (stamp, _, value) in enumerate(samples):
-        est = estimator.update(value)
         tk = round((stamp - origin) / period_ns) * T
-        r = trajectory.sample(tk)
-        out = controller.update(StateEstimate(est.angle, est.velocity, est.acceleration), r)
-        cmd = out.command if math.isfinite(out.command) else last
-        cmd = min(max(cmd, -limit), limit)
-        last = cmd
-        sec, nsec = divmod(stamp, 1_000_000_000)
-        t[k], y[k], ref[k], u[k] = tk, value, r.angle, cmd
-        diags.append((float(sec), float(nsec), cmd, out.unsaturated, out.error, out.sliding_surface,
-                      out.sliding_surface_rate, out.phi_hat[0], out.phi_hat[1], out.phi_hat[2],
-                      out.proportional_gain, out.equivalent, out.approaching, r.angle, r.velocity, r.acceleration,
-                      r.jerk))
+        sample = control_step(controller, estimator.update(value), trajectory.sample(tk))
+        t[k], y[k], ref[k], u[k] = tk, value, sample.reference.angle, sample.command
+        diags.append(sample.diagnostics_row(*divmod(stamp, 1_000_000_000)))
     # The recorded answer to sample k is the k-th command (the plant matches them by order).
     recorded = None
     namespace = measured_ch.topic[: -len(MEASURED)].rstrip("/")

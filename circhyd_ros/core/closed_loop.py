@@ -1,7 +1,7 @@
 """Deterministic closed loop at the sample rate: plant, sensor, filter, controller (Sec. IV setup).
 
-At each sample t_k the sensor reads the true angle, the filter gives x1, x2, x3, the controller
-computes u_k, and u_k acts on the valve from t_k + computation_delay (a sub-step boundary)
+At each sample t_k the sensor reads the true angle, the filter gives x1, x2, x3, the control step
+(:func:`~circhyd_ros.core.control.step.control_step`, as in the controller node) computes u_k, and u_k acts on the valve from t_k + computation_delay (a sub-step boundary)
 until the next command: the same timing the ROS graph has in lock-step.
 """
 from __future__ import annotations
@@ -14,6 +14,7 @@ import numpy as np
 
 from .control.base import Controller
 from .control.registry import LAWS, law_class, make_controller
+from .control.step import DIAGNOSTIC_FIELDS, control_step
 from .differentiators import make_differentiator
 from .metrics import evaluation_start, tracking_metrics
 from .params import (FilterParameters, ParameterGroup, PlantParameters, ReferenceParameters,
@@ -63,6 +64,9 @@ SERIES = ("time", "reference", "reference_velocity", "reference_acceleration", "
           "error", "sliding_surface", "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3",
           "proportional_gain", "equivalent", "approaching", "pressure_1", "pressure_2", "load_torque",
           "spool_position", "applied_command")
+#: The series the control step's diagnostics row fills (named as its elements), and the others.
+_CONTROL_SERIES = DIAGNOSTIC_FIELDS[2:]
+_STATE_SERIES = tuple(name for name in SERIES if name not in _CONTROL_SERIES)
 
 
 @dataclass
@@ -85,7 +89,10 @@ def build_plant(config: ExperimentConfig):
 
 def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None = None,
              controller: Controller | None = None) -> SimulationResult:
-    """Run ``config`` to the end; ``progress(fraction)`` is called about every simulated second."""
+    """Run ``config`` to the end; ``progress(fraction)`` is called about every simulated second.
+
+    A non-finite command of the law ends the run with ValueError (the plant cannot apply it).
+    """
     T = config.timing.sample_period
     plant = build_plant(config)
     sensor = AngleSensor(config.sensor)
@@ -106,20 +113,20 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
             angle, velocity, accel = plant.states
         y = sensor.read(angle)
         est = estimator.update(y)
-        ref = trajectory.sample(t)
-        out = controller.update(est, ref)
-        r = (t, ref.angle, ref.velocity, ref.acceleration, ref.jerk, angle, velocity, accel, y,
-             est.angle, est.velocity, est.acceleration, out.command, out.unsaturated, out.error,
-             out.sliding_surface, out.sliding_surface_rate, out.phi_hat[0], out.phi_hat[1], out.phi_hat[2],
-             out.proportional_gain, out.equivalent, out.approaching,
+        sample = control_step(controller, est, trajectory.sample(t))
+        if sample.law_non_finite:
+            raise ValueError(f"valve command must be finite (got {sample.output.command!r})")
+        r = (t, angle, velocity, accel, y, est.angle, est.velocity, est.acceleration,
              *((truth.pressure_1, truth.pressure_2, truth.load_torque, truth.spool_position,
                 truth.applied_command) if truth else (math.nan,) * 5))
-        for name, value in zip(SERIES, r):
+        for name, value in zip(_STATE_SERIES, r):
+            rows[name][k] = value
+        for name, value in zip(_CONTROL_SERIES, sample.diagnostics_row(0.0, 0.0)[2:]):
             rows[name][k] = value
         if nonlinear:
-            truth = plant.step(out.command)
+            truth = plant.step(sample.command)
         else:
-            plant.step(out.command)
+            plant.step(sample.command)
         if progress is not None and (k + 1) % every == 0:
             progress((k + 1) / n)
     series = {name: np.asarray(v) for name, v in rows.items()}

@@ -60,8 +60,6 @@ the first estimate (``waiting`` before: no command is published).
 """
 from __future__ import annotations
 
-import math
-
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import JointState
@@ -70,6 +68,7 @@ from std_srvs.srv import Trigger
 
 from ..core.control.base import Controller
 from ..core.control.registry import make_controller
+from ..core.control.step import control_step
 from ..core.differentiators import StateEstimate
 from ..core.params import ReferenceParameters, TimingParameters, ValveLimitParameters
 from ..core.reference import trajectory_from_params
@@ -201,9 +200,7 @@ class ControllerNode(LogsFinalCounters, Node):
 
     # -- loop ----------------------------------------------------------------------------
     def _publish_command(self, u: float) -> bytes:
-        """Publish ``u`` (finite, within valve_limit); the serialized command."""
-        limit = self._valve_limit
-        u = min(max(u, -limit), limit) if math.isfinite(u) else 0.0      # belt and braces
+        """Publish ``u`` (a control step's command, or 0 V); the serialized command."""
         self._last_command = u
         data = cdr.encode_float64(u)
         self._command_pub.publish(data)
@@ -260,17 +257,13 @@ class ControllerNode(LogsFinalCounters, Node):
             health.event("samples_missed", missed)
         k = round((stamp_ns - self._origin_ns) / self._period_ns)
         ref = self._trajectory.sample(k * self._timing.sample_period)
-        out = self.controller.update(StateEstimate(x1, x2, x3), ref)
-        u = out.command
-        if not math.isfinite(u):
-            health.event("law_non_finite", detail=f"{self.law} produced a non-finite command {u!r} from "
-                         f"({x1!r}, {x2!r}, {x3!r}): 0 V published, law reset", level="error")
-            self.controller.reset()
-            u = 0.0
-        if self._ramp_from_ns is not None:
-            u *= self._ramp_scale(stamp_ns)
-        self._last_exchange.remember(data, self._publish_command(u))
-        u = self._last_command
+        scale = self._ramp_scale(stamp_ns) if self._ramp_from_ns is not None else 1.0
+        sample = control_step(self.controller, StateEstimate(x1, x2, x3), ref, scale)
+        if sample.law_non_finite:
+            health.event("law_non_finite", detail=f"{self.law} produced a non-finite command "
+                         f"{sample.output.command!r} from ({x1!r}, {x2!r}, {x3!r}): 0 V published, law reset",
+                         level="error")
+        self._last_exchange.remember(data, self._publish_command(sample.command))
         # Reference and diagnostics after the command (off the critical path), and only if read.
         if self.reference_readers:
             # effort: the reference acceleration in rad/s^2, not a torque
@@ -278,10 +271,7 @@ class ControllerNode(LogsFinalCounters, Node):
                                                          (ref.angle, ref.velocity, ref.acceleration)))
             self.published[names.REFERENCE] += 1
         if self.diagnostic_readers:
-            self._diag_pub.publish(self._diag_codec.pack((
-                msg.sec, msg.nanosec, u, out.unsaturated, out.error, out.sliding_surface,
-                out.sliding_surface_rate, out.phi_hat[0], out.phi_hat[1], out.phi_hat[2], out.proportional_gain,
-                out.equivalent, out.approaching, ref.angle, ref.velocity, ref.acceleration, ref.jerk)))
+            self._diag_pub.publish(self._diag_codec.pack(sample.diagnostics_row(msg.sec, msg.nanosec)))
             self.published[names.CONTROLLER_DIAGNOSTICS] += 1
         self.updates += 1
 
