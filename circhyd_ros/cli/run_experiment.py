@@ -5,8 +5,9 @@
 ``--engine core`` runs the pure-core simulation; ``--engine ros`` runs the plant, filter and
 controller nodes in one process (lock-step by default, ``--realtime`` for wall clock).  Both take
 the parameter files' physical, sensor, filter, timing, reference and controller values; the ROS
-engine also gives each node its own parameters from them (watchdog timeouts, ``clock_period``,
-``joint_name``...), which the pure core has no use for.
+engine hands the files to the nodes as ``ros2 run ... --params-file`` does (so the node-only
+parameters, watchdog timeouts, ``clock_period``, ``joint_name``..., apply too) and sets what the
+command line decides (law, payload, seed, lock-step) as parameter overrides.
 """
 from __future__ import annotations
 
@@ -20,8 +21,8 @@ from pathlib import Path
 from circhyd_ros.core.closed_loop import SimulationResult, simulate
 from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.core.metrics import METRIC_ROWS
-from circhyd_ros.core.params import ParameterError, ParameterGroup
-from circhyd_ros.ros.node_params import NODES, experiment_from_files, load_node_groups
+from circhyd_ros.core.params import ParameterError
+from circhyd_ros.ros.node_params import experiment_from_files
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -55,17 +56,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.engine == "ros" and args.plant_model != "nonlinear":
         parser.error("--engine ros simulates the nonlinear plant only: use --engine core for --plant-model reduced")
     return args
-
-
-def node_parameters(paths: list[Path]) -> dict[str, ParameterGroup]:
-    """Each node's own parameters from the parameter files, for ``--engine ros`` (watchdog
-    timeouts, clock_period, joint_name...; the pure core has no nodes and no use for them).
-
-    The experiment sets the plant's lockstep (``--realtime``) and the controller's law
-    (``--controller``, else the file's); joint names that differ are an error (``run_graph``
-    says so before it starts anything).
-    """
-    return {node: load_node_groups(paths, node)[""] for node in NODES}
 
 
 class Progress:
@@ -128,7 +118,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = experiment_from_files(paths, duration=args.duration, law=args.controller, payload_kg=args.payload_kg,
                                        seed=args.seed, plant_model=args.plant_model)
-        local = node_parameters(paths) if args.engine == "ros" else None
     except (ParameterError, ValueError) as exc:
         print(f"run_experiment: {exc}", file=sys.stderr)
         return 2
@@ -153,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from circhyd_ros.ros.graph import run_graph
             result = run_graph(config, realtime=args.realtime, progress=progress, record_dir=args.output,
-                               compression=args.compression, node_parameters=local)
+                               compression=args.compression, params_files=paths)
     except KeyboardInterrupt:
         print("run_experiment: interrupted", file=sys.stderr)
         return 130

@@ -93,7 +93,7 @@ class ControllerNode(LogsFinalCounters, Node):
     """The controller node (see the module docstring); ``**kwargs`` go to Node."""
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
-        super().__init__(node_name, **kwargs)
+        super().__init__(node_name, **NodeParameters.NODE_OPTIONS, **kwargs)
         self._params = NodeParameters.of_node(self, NODE_PARAMETER_GROUPS[NODE_NAME])
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)

@@ -64,7 +64,7 @@ class AngleFilter(LogsFinalCounters, Node):
     """The angle filter / differentiator node (see the module docstring); ``**kwargs`` go to Node."""
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
-        super().__init__(node_name, **kwargs)
+        super().__init__(node_name, **NodeParameters.NODE_OPTIONS, **kwargs)
         self._params = NodeParameters.of_node(self, NODE_PARAMETER_GROUPS[NODE_NAME])
         self._timing: TimingParameters = self._params.value(TimingParameters)
         self._filter_params: FilterParameters = self._params.value(FilterParameters)

@@ -14,7 +14,8 @@ import itertools
 import math
 import os
 import time
-from typing import Callable, Mapping
+from pathlib import Path
+from typing import Callable, Sequence
 
 import numpy as np
 import rclpy
@@ -32,7 +33,8 @@ from . import cdr
 from . import interfaces as names
 from .controller_node import ControllerNode
 from .filter_node import AngleFilter
-from .node_params import DEFAULT_JOINT_NAME, ControllerNodeParameters, FilterNodeParameters, PlantNodeParameters
+from .node_params import (DEFAULT_JOINT_NAME, NODES, ControllerNodeParameters, PlantNodeParameters,
+                          load_node_groups)
 from .parameters import parameter_overrides
 from .plant_node import PlantSimulator
 from .runtime import freeze_startup_objects, make_executor, spin_for, spin_until
@@ -60,34 +62,44 @@ _DIAG = names.DIAGNOSTIC_FIELDS[2:]
 
 
 def node_overrides(config: ExperimentConfig, *, lockstep: bool,
-                   node_parameters: Mapping[str, ParameterGroup] | None = None) -> dict[str, list[Parameter]]:
-    """parameter_overrides for plant_sim, angle_filter and controller from ``config``.
+                   params_files: Sequence[str | Path] | None = None) -> dict[str, list[Parameter]]:
+    """``parameter_overrides`` of plant_sim, angle_filter and controller.
 
-    ``node_parameters``: each node's own group (``PlantNodeParameters``... by node name, e.g. from
-    parameter files), defaults where missing; the experiment decides the plant's ``lockstep``, the
-    controller's ``law``; the controller's ``plant.valve_limit`` is the plant's (one valve, one limit).
+    With ``params_files`` (which the nodes read themselves, as ``ros2 run ... --params-file``
+    does): only what the experiment decides on top of them, as ``-p`` would, which are the
+    plant's ``lockstep``, the controller's ``law``, ``plant.payload_mass_kg`` and
+    ``sensor.seed``. Without: every group of ``config``, node-only parameters at their defaults
+    (the Python API). Under lock-step the filter and the controller use sim time.
     """
-    local = dict(node_parameters or {})
-    groups: dict[str, dict[str, ParameterGroup]] = {
-        "plant_sim": {"timing": config.timing, "plant": config.plant, "sensor": config.sensor,
-                      "": local.get("plant_sim", PlantNodeParameters()).updated({"lockstep": lockstep})},
-        "angle_filter": {"timing": config.timing, "filter": config.filter,
-                         "": local.get("angle_filter", FilterNodeParameters())},
-        "controller": {"timing": config.timing, "reference": config.reference,
-                       "plant": ValveLimitParameters(config.plant.valve_limit),
-                       "": local.get("controller", ControllerNodeParameters()).updated({"law": config.law})},
-    }
-    joints = {node: g[""].joint_name for node, g in groups.items()}
-    if len(set(joints.values())) != 1:
-        raise ParameterError(f"joint_name must be the same for the three nodes (got {joints})")
-    for law, cls in LAWS.items():
-        params = config.controllers.get(law)
-        groups["controller"][law] = params if isinstance(params, cls.parameter_class) else cls.parameter_class()
-    out = {node: parameter_overrides(g) for node, g in groups.items()}
+    if params_files is not None:
+        out = {"plant_sim": [Parameter("lockstep", value=lockstep),
+                             Parameter("plant.payload_mass_kg", value=config.plant.payload_mass_kg),
+                             Parameter("sensor.seed", value=config.sensor.seed)],
+               "angle_filter": [], "controller": [Parameter("law", value=config.law)]}
+    else:
+        groups: dict[str, dict[str, ParameterGroup]] = {
+            "plant_sim": {"timing": config.timing, "plant": config.plant, "sensor": config.sensor,
+                          "": PlantNodeParameters(lockstep=lockstep)},
+            "angle_filter": {"timing": config.timing, "filter": config.filter},
+            "controller": {"timing": config.timing, "reference": config.reference,
+                           "plant": ValveLimitParameters(config.plant.valve_limit),
+                           "": ControllerNodeParameters(law=config.law),
+                           **{law: config.controllers.get(law) or cls.parameter_class()
+                              for law, cls in LAWS.items()}},
+        }
+        out = {node: parameter_overrides(g) for node, g in groups.items()}
     if lockstep:
         for node in ("angle_filter", "controller"):
             out[node].append(Parameter("use_sim_time", value=True))
     return out
+
+
+def graph_joint_name(params_files: Sequence[str | Path]) -> str:
+    """The joint the three nodes share in ``params_files``; ParameterError if their joint_name differ."""
+    joints = {node: load_node_groups(list(params_files), node)[""].joint_name for node in NODES}
+    if len(set(joints.values())) != 1:
+        raise ParameterError(f"joint_name must be the same for the three nodes (got {joints})")
+    return joints["controller"]
 
 
 class GraphRecorder(Node):
@@ -231,7 +243,7 @@ def recording_summary(summary) -> dict:
 def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str = "events",
               progress: Callable[[float], None] | None = None, context: Context | None = None,
               namespace: str | None = None, record_dir=None, compression: str = "none",
-              node_parameters: Mapping[str, ParameterGroup] | None = None) -> SimulationResult:
+              params_files: Sequence[str | Path] | None = None) -> SimulationResult:
     """Run ``config`` through the ROS graph in this process; the same result as ``simulate``.
 
     Parameters
@@ -257,9 +269,12 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         ``recording``: per-topic counts, drops, bytes.
     compression:
         Chunk compression of the recording: none, zstd or lz4.
-    node_parameters:
-        Each node's own parameters (watchdog timeouts, ``clock_period``, ``joint_name``...) by
-        node name: see :func:`node_overrides`.
+    params_files:
+        Parameter files the nodes read (``--params-file``), ``config`` having been read from
+        them (:func:`~circhyd_ros.ros.node_params.experiment_from_files`): every parameter, the
+        node-only ones included (watchdog timeouts, ``clock_period``, ``joint_name``...), takes
+        the path it takes in ``ros2 run``; see :func:`node_overrides`.  Default: ``config`` as
+        parameter overrides.
 
     In real time the metrics also hold ``ros_graph``: the plant's loop statistics (``skipped``:
     samples of ticks a stall made the plant miss, never published; ``lost``: published samples
@@ -271,8 +286,8 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     if config.plant_model != "nonlinear":
         raise ValueError(f"the ROS engine simulates the nonlinear plant only (plant_model "
                          f"{config.plant_model!r}); use the core engine for the reduced model")
-    overrides = node_overrides(config, lockstep=not realtime, node_parameters=node_parameters)   # before init
-    joint = next(p.value for p in overrides["controller"] if p.name == "joint_name")
+    overrides = node_overrides(config, lockstep=not realtime, params_files=params_files)
+    joint = DEFAULT_JOINT_NAME if params_files is None else graph_joint_name(params_files)   # before init
     own_context = context is None
     if own_context:
         context = Context()
@@ -282,6 +297,7 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     n = config.samples
     T = config.timing.sample_period
     common = {"context": context, "namespace": namespace, "use_global_arguments": False}
+    files = ["--ros-args", *(a for f in params_files for a in ("--params-file", str(f)))] if params_files else []
     nodes: list[Node] = []
     ex = None
     bag = None
@@ -290,12 +306,12 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     try:
         recorder = GraphRecorder(n, T, joint, **common)
         nodes.append(recorder)
-        filt = AngleFilter(parameter_overrides=overrides["angle_filter"], **common)
+        filt = AngleFilter(parameter_overrides=overrides["angle_filter"], cli_args=files, **common)
         nodes.append(filt)
-        ctrl = ControllerNode(parameter_overrides=overrides["controller"], **common)
+        ctrl = ControllerNode(parameter_overrides=overrides["controller"], cli_args=files, **common)
         nodes.append(ctrl)
-        plant = PlantSimulator(parameter_overrides=overrides["plant_sim"], autostart=False, max_samples=n,
-                               stats_window=n, **common)
+        plant = PlantSimulator(parameter_overrides=overrides["plant_sim"], cli_args=files, autostart=False,
+                               max_samples=n, stats_window=n, **common)
         nodes.append(plant)
         ex = make_executor(executor, context)
         for node in nodes:

@@ -39,6 +39,7 @@ import threading
 from typing import Any, Mapping
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.srv import ListParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -71,22 +72,14 @@ def to_ros_value(spec: ParameterSpec, value: Any) -> Any:
     return value
 
 
-def coerce(spec: ParameterSpec, value: Any) -> Any:
-    """The int-for-double policy: integers for doubles become doubles; arrays become lists."""
-    kind = spec.kind
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if kind is list and not isinstance(value, (str, bytes)) and hasattr(value, "__iter__"):
-        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
-    return value
-
-
 def _format(value: float) -> str:
     return f"{value:g}"
 
 
 def descriptor_for(spec: ParameterSpec, name: str) -> ParameterDescriptor:
-    """ParameterDescriptor of one spec: description [unit], range, read_only, choices."""
+    """ParameterDescriptor of one spec: description [unit], range, read_only, choices.
+
+    rclpy takes the parameter's type from its value (:func:`to_ros_value` of the default)."""
     description = spec.description + (f" [{spec.unit}]" if spec.unit else "")
     constraints = []
     descriptor = ParameterDescriptor(name=name, read_only=spec.read_only)
@@ -121,10 +114,15 @@ class NodeParameters:
     Parameters
     ----------
     node:
-        The node; its overrides must be known (they are, once ``Node.__init__`` returned).
+        The node, built with ``automatically_declare_parameters_from_overrides=True``: its
+        overrides are then declared parameters, read through the public API.
     groups:
         Group class by ROS prefix (``""``: none); each class at most once.
     """
+
+    #: Keyword arguments of ``Node.__init__`` a node using this class passes: every override is
+    #: declared at construction, so that :meth:`__init__` can read it through the public API.
+    NODE_OPTIONS = {"automatically_declare_parameters_from_overrides": True}
 
     @classmethod
     def of_node(cls, node: Node, groups: Mapping[str, type[ParameterGroup]]) -> NodeParameters:
@@ -170,27 +168,31 @@ class NodeParameters:
 
     # -- start-up ------------------------------------------------------------------------
     def _overrides(self) -> dict[str, Any]:
-        # rclpy has no public accessor for the overrides (params files, -p, parameter_overrides=).
-        overrides = getattr(self._node, "_parameter_overrides", {}) or {}
-        return {name: p.value for name, p in overrides.items()}
-
-    def _initial_groups(self) -> dict[type[ParameterGroup], ParameterGroup]:
-        overrides = self._overrides()
-        declared = set(self._node._parameters) if hasattr(self._node, "_parameters") else set()
-        unknown = sorted(n for n in overrides if n not in self._index and not is_pass_through(n)
-                         and n not in declared)
+        """The overrides (params files, ``-p``, ``parameter_overrides=``) of this object's names,
+        taken back out of rclpy's parameters: the node declared every override at construction
+        (``automatically_declare_parameters_from_overrides``), untyped by any descriptor yet.
+        Raises ParameterError naming an override that is no parameter of the node."""
+        node = self._node
+        declared = node.list_parameters([], ListParameters.Request.DEPTH_RECURSIVE).names
+        unknown = sorted(n for n in declared if n not in self._index and not is_pass_through(n))
         if unknown:
             hints = []
             for n in unknown:
                 close = difflib.get_close_matches(n, self._index, n=1)
                 hints.append(f"{n} (did you mean {close[0]}?)" if close else n)
-            raise ParameterError(f"node {self._node.get_name()}: unknown parameter(s) {', '.join(hints)}; "
+            raise ParameterError(f"node {node.get_name()}: unknown parameter(s) {', '.join(hints)}; "
                                  "check the parameter file or -p arguments")
+        ours = [n for n in declared if n in self._index]
+        values = {p.name: p.value for p in node.get_parameters(ours)}
+        for name in ours:
+            node.undeclare_parameter(name)       # declared again below, typed and described by its spec
+        return values
+
+    def _initial_groups(self) -> dict[type[ParameterGroup], ParameterGroup]:
         changes: dict[type[ParameterGroup], dict[str, Any]] = {cls: {} for cls in self._prefix}
-        for name, value in overrides.items():
-            if name in self._index:
-                cls, spec = self._index[name]
-                changes[cls][spec.name] = coerce(spec, value)
+        for name, value in self._overrides().items():
+            cls, spec = self._index[name]
+            changes[cls][spec.name] = value
         groups = {}
         for cls, prefix in self._prefix.items():
             try:
@@ -206,11 +208,10 @@ class NodeParameters:
         for p in parameters:
             entry = self._index.get(p.name)
             if entry is not None:
-                kind = entry[1].kind
-                if kind is float and p.type_ == Parameter.Type.INTEGER:
-                    p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-                elif kind is list and p.type_ == Parameter.Type.INTEGER_ARRAY:
-                    p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
+                spec = entry[1]
+                if ((spec.kind is float and p.type_ == Parameter.Type.INTEGER)
+                        or (spec.kind is list and p.type_ == Parameter.Type.INTEGER_ARRAY)):
+                    p = Parameter(p.name, value=to_ros_value(spec, spec.coerce(p.value)))
             out.append(p)
         return out
 
@@ -221,7 +222,7 @@ class NodeParameters:
             if entry is None:
                 continue                      # not ours: use_sim_time, qos_overrides, ...
             cls, spec = entry
-            changes.setdefault(cls, {})[spec.name] = coerce(spec, p.value)
+            changes.setdefault(cls, {})[spec.name] = p.value      # coerced by Group.updated
         return changes
 
     def _candidates(self, parameters: list[Parameter]) -> dict[type[ParameterGroup], ParameterGroup]:

@@ -199,7 +199,7 @@ class PlantSimulator(LogsFinalCounters, Node):
 
     def __init__(self, *, autostart: bool = True, max_samples: int | None = None,
                  stats_window: int = 10_000, node_name: str = NODE_NAME, **kwargs):
-        super().__init__(node_name, **kwargs)
+        super().__init__(node_name, **NodeParameters.NODE_OPTIONS, **kwargs)
         self._params = NodeParameters.of_node(self, NODE_PARAMETER_GROUPS[NODE_NAME])
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)

@@ -103,24 +103,46 @@ def test_output_holds_a_recording_equal_to_the_run(tmp_path):
 
 
 def test_ros_engine_gives_each_node_its_own_parameters_from_the_files(tmp_path, capfd):
-    """Node-local values of a parameter file reach the nodes of --engine ros: here a joint name of
-    the user's (the loop, and the run's own recorder, only connect if all of them got it)."""
-    from circhyd_ros.cli.run_experiment import node_parameters
+    """The nodes of --engine ros read the parameter files themselves, as with ros2 run --params-file;
+    the engine only adds what it decides. Here a joint name of the user's (the loop, and the run's
+    own recorder, only connect if all of them got it) and node-only values."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from circhyd_ros.ros.controller_node import ControllerNode
+    from circhyd_ros.ros.filter_node import AngleFilter
     from circhyd_ros.ros.graph import node_overrides
+    from circhyd_ros.ros.plant_node import PlantSimulator
 
     f = tmp_path / "local.yaml"
     f.write_text("/**:\n  ros__parameters:\n    joint_name: left_hip\n"
-                 "/**/controller:\n  ros__parameters:\n    estimate_timeout: 0.02\n"
+                 "/**/controller:\n  ros__parameters:\n    estimate_timeout: 0.02\n    law: pid\n"
                  "/**/plant_sim:\n  ros__parameters:\n    clock_period: 0.001\n    lockstep: false\n"
+                 "    plant:\n      payload_mass_kg: 3\n"
                  "/**/angle_filter:\n  ros__parameters:\n    max_missed_samples: 7\n")
-    config = experiment_from_files([f], duration=0.2)
-    local = node_parameters([f])
+    config = experiment_from_files([f], duration=0.2, law="smc", payload_kg=10.0)
     overrides = {node: {p.name: p.value for p in params}
-                 for node, params in node_overrides(config, lockstep=True, node_parameters=local).items()}
-    assert overrides["controller"]["estimate_timeout"] == 0.02 and overrides["angle_filter"]["max_missed_samples"] == 7
-    assert overrides["plant_sim"]["clock_period"] == 0.001
-    assert overrides["plant_sim"]["lockstep"] is True                  # the engine decides the mode
-    assert {o["joint_name"] for o in overrides.values()} == {"left_hip"}
+                 for node, params in node_overrides(config, lockstep=True, params_files=[f]).items()}
+    assert overrides == {"plant_sim": {"lockstep": True, "plant.payload_mass_kg": 10.0, "sensor.seed": 1},
+                         "angle_filter": {"use_sim_time": True}, "controller": {"law": "smc", "use_sim_time": True}}
+    context = Context()
+    rclpy.init(context=context, args=[])
+    try:
+        args = {"context": context, "use_global_arguments": False,
+                "cli_args": ["--ros-args", "--params-file", str(f)]}
+        ctrl = ControllerNode(parameter_overrides=[], **args)
+        filt = AngleFilter(**args)
+        plant = PlantSimulator(parameter_overrides=[Parameter("lockstep", value=True)], autostart=False, **args)
+        assert ctrl.get_parameter("estimate_timeout").value == 0.02 and ctrl.law == "pid"
+        assert filt.get_parameter("max_missed_samples").value == 7
+        assert plant.get_parameter("clock_period").value == 0.001 and plant.get_parameter("lockstep").value
+        assert plant.get_parameter("plant.payload_mass_kg").value == 3.0      # an integer in the file: a double
+        assert {n.get_parameter("joint_name").value for n in (ctrl, filt, plant)} == {"left_hip"}
+        for node in (ctrl, filt, plant):
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
     assert main(["--engine", "ros", "--duration", "0.2", "--params-file", str(f), "--quiet"]) == 0
     assert "max |e|" in capfd.readouterr().out        # (capfd: rclpy.init wants a real stderr)
 

@@ -45,7 +45,7 @@ def controller(ros):
 def test_declared_from_specs(ros, controller):
     expected = {ros_name(prefix, spec.name): spec
                 for prefix, cls in NODE_PARAMETER_GROUPS["controller"].items() for spec in cls.specs()}
-    declared = set(controller._parameters)
+    declared = set(controller.list_parameters([], 0).names)
     assert set(expected) <= declared
     c1 = controller.describe_parameter("afsmc.c1")
     assert c1.type == ParameterType.PARAMETER_DOUBLE
