@@ -15,7 +15,7 @@
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
-      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller declare it so that one timing.* block fits all three nodes [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only the plant uses it; the filter and the controller declare it too, so that one timing.* block fits every node [s]
     plant:
       supply_pressure: 4000000.0  # Supply pressure P_s (Table 2) [Pa]
       tank_pressure: 0.0  # Return line pressure P_t (zero in the paper) [Pa]
@@ -70,7 +70,7 @@
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
-      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller declare it so that one timing.* block fits all three nodes [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only the plant uses it; the filter and the controller declare it too, so that one timing.* block fits every node [s]
     filter:
       method: tracking  # tracking: linear third-order tracking filter; levant: robust exact differentiator
       bandwidth_hz: 90.0  # Tracking filter: its three poles at this frequency [Hz]
@@ -87,7 +87,7 @@
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]
-      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller declare it so that one timing.* block fits all three nodes [s]
+      computation_delay: 0.0002  # Time from a sample to the instant its command acts on the valve (lock-step and pure core; real time uses the measured arrival). Only the plant uses it; the filter and the controller declare it too, so that one timing.* block fits every node [s]
     plant:
       valve_limit: 10.0  # Valve input saturation |u| <= limit [V]
     reference:

@@ -1,8 +1,9 @@
 """Deterministic closed loop at the sample rate: plant, sensor, filter, controller (Sec. IV setup).
 
 At each sample t_k the sensor reads the true angle, the filter gives x1, x2, x3, the control step
-(:func:`~circhyd_ros.core.control.step.control_step`, as in the controller node) computes u_k, and u_k acts on the valve from t_k + computation_delay (a sub-step boundary)
-until the next command: the same timing the ROS graph has in lock-step.
+(:func:`~circhyd_ros.core.control.step.control_step`, as in the controller node) computes u_k,
+and u_k acts on the valve from t_k + computation_delay (a sub-step boundary) until the next
+command: the same timing the ROS graph has in lock-step.
 """
 from __future__ import annotations
 

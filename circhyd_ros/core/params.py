@@ -331,8 +331,8 @@ class TimingParameters(ParameterGroup):
                                     1.0e-4, 1.0e-1, read_only=True)
     computation_delay: float = quantity(
         2.0e-4, "Time from a sample to the instant its command acts on the valve (lock-step and pure "
-        "core; real time uses the measured arrival). Only plant_sim uses it; the filter and the controller "
-        "declare it so that one timing.* block fits all three nodes", "s", 0.0, 1.0e-1)
+        "core; real time uses the measured arrival). Only the plant uses it; the filter and the controller "
+        "declare it too, so that one timing.* block fits every node", "s", 0.0, 1.0e-1)
 
     def cross_field_problems(self) -> list[str]:
         if self.computation_delay >= self.sample_period:

@@ -1,35 +1,14 @@
 """ROS parameters declared from the core's parameter specs; validated with reasons; applied between steps.
 
-:class:`NodeParameters` declares every field of a node's parameter groups
-(:data:`~circhyd_ros.ros.node_params.NODE_PARAMETER_GROUPS`) as a ROS parameter named
-``prefix.field`` (``field`` when the prefix is empty), with a ParameterDescriptor built from its
-:class:`~circhyd_ros.core.params.ParameterSpec`: description with the unit, FloatingPointRange /
-IntegerRange from the bounds, ``read_only``, allowed choices in ``additional_constraints``.
-
-Life of a change (``ros2 param set`` is a call of the node's ``set_parameters`` service):
-
-1. pre-set callback: an integer given for a double parameter becomes a double (policy below);
-2. rclpy checks type, range and read_only against the descriptor (its reason is returned);
-3. on-set callback: the change is merged into the accepted group values and validated as a
-   whole (``Group.updated``, including cross-field rules such as phi_min <= phi_max); a
-   rejection returns ``successful=False`` with the reason and nothing changes;
-4. post-set callback: the new groups become the accepted values, the change is logged, and the
-   node picks them up with :meth:`NodeParameters.take_changes` at its next sample, so a change
-   applies between two steps and all parameters of one ``set_parameters_atomically`` call apply
-   together.  ``set_parameters`` applies one parameter per call (rclpy), so changes that are
-   only valid together (moving both projection bounds past each other) need the atomic service.
-
-Parameters the node does not own (``use_sim_time``, ``qos_overrides.*``,
-``start_type_description_service``) pass through untouched.
-
-Int-for-double policy: **coerce**.  A double parameter given an integer (a YAML ``1``, ``ros2 param
-set ... 1``) is accepted as ``1.0``, at start-up and live, the same as the core's
-``Group.updated`` does; integer lists for double lists likewise.  A double for an integer
-parameter, a bool for a number, and any other type mismatch are rejected with the reason.
-
-Start-up: a parameter override (``--params-file``, ``-p``, ``parameter_overrides=``) that names no
-parameter of the node raises :class:`~circhyd_ros.core.params.ParameterError` naming it (with a
-close match when there is one); invalid values raise it with the reason.
+:class:`NodeParameters` declares every field of a node's groups
+(:data:`~circhyd_ros.ros.node_params.NODE_PARAMETER_GROUPS`) as ``prefix.field`` with a
+ParameterDescriptor from its :class:`~circhyd_ros.core.params.ParameterSpec` (description and
+unit, range, read-only, choices).  At start-up it reads the node's overrides through the public
+API, refuses unknown names and invalid values (ParameterError), and declares the validated
+values.  Live: pre-set coerces an integer for a double (:meth:`ParameterSpec.coerce`), on-set
+validates the merged group (``Group.updated``), post-set stores it for :meth:`take_changes`,
+so a change applies between two samples.  Parameters rclpy owns (``use_sim_time``,
+``qos_overrides.*``) pass through.  The rules as a user sees them: docs/parameters.md.
 """
 from __future__ import annotations
 
