@@ -39,7 +39,8 @@ def test_no_source_file_writes_its_own_list_of_laws():
 
 def test_the_scan_finds_a_hand_written_list(tmp_path):
     copy = tmp_path / "laws.py"
-    copy.write_text('CHOICES = ("afsmc", "asmc", "smc")\nSAMPLE = ["pid", "afsmc"]\nROW = ("pid", "tuned")\n')
+    all_but_one = ", ".join(repr(law) for law in list(LAWS)[1:])
+    copy.write_text(f'CHOICES = ({all_but_one})\nSAMPLE = ["pid", "afsmc"]\nROW = ("pid", "tuned")\n')
     assert [hit.split(":")[1] for hit in _law_lists(copy)] == ["1"]
 
 

@@ -14,6 +14,7 @@ from circhyd_ros.core.control.asmc import Asmc, AsmcParameters
 from circhyd_ros.core.control.base import saturation
 from circhyd_ros.core.control.pid import Pid, PidParameters
 from circhyd_ros.core.control.registry import LAWS, make_controller
+from circhyd_ros.core.control.sliding_mode import SlidingModeController
 from circhyd_ros.core.control.smc import Smc, SmcParameters
 from circhyd_ros.core.differentiators import StateEstimate
 from circhyd_ros.core.fuzzy import normalized_gain
@@ -54,7 +55,9 @@ PARAMS = {"smc": smc_params, "asmc": asmc_params, "afsmc": afsmc_params, "pid": 
 
 
 def controller(law, **kw):
-    return make_controller(law, PARAMS[law](**kw), T, LIMIT)
+    """The law with the gains above, or with its own defaults (a law added since)."""
+    params = PARAMS[law](**kw) if law in PARAMS else LAWS[law].parameter_class().updated(kw)
+    return make_controller(law, params, T, LIMIT)
 
 
 def est(x1=0.0, x2=0.0, x3=0.0):
@@ -221,7 +224,7 @@ def test_reset_restores_the_initial_state(law):
     if law in ADAPTIVE_LAWS:
         assert c.phi_hat != fresh.phi_hat
     c.reset()
-    if law != "pid":
+    if isinstance(c, SlidingModeController):
         p = c.params
         assert c.phi_hat == [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
     steps = random_steps(2)
