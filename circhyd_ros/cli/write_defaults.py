@@ -80,6 +80,8 @@ inclusive. A group's ROS name is `prefix.field` (`field` for a node's own parame
 * Read-only parameters are set at start-up only.
 * `timing.*` and `plant.valve_limit` are declared by several nodes and must be equal in all of
   them: set them under `/**` in a parameter file (`run_experiment` refuses files where they differ).
+  A live change reaches the node it is sent to only: change `plant.valve_limit` on `plant_sim` and
+  on `controller`.
 """
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -236,3 +237,12 @@ def test_the_shipped_parameter_files_load_into_namespaced_nodes(ros, name):
                            {"autostart": False} if node_name == "plant_sim" else {}))
         got = {n: node.get_parameter(n).value for n in values}
         assert got == {n: (float(v) if isinstance(got[n], float) else v) for n, v in values.items()}, key
+
+
+def test_no_private_rclpy_attribute_is_read():
+    """Overrides and declared names come through rclpy's public API (list_parameters, get_parameters)."""
+    package = Path(__file__).resolve().parents[2] / "circhyd_ros"
+    private = re.compile(r"\._(parameter_overrides|parameters|descriptors)\b")
+    hits = [f"{p.relative_to(package)}:{n}" for p in package.rglob("*.py")
+            for n, line in enumerate(p.read_text().splitlines(), 1) if private.search(line)]
+    assert not hits, hits
