@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.closed_loop import ExperimentConfig
 from ..core.config_files import load_groups
 from ..core.control.registry import LAWS, parameter_groups
 from ..core.params import (FilterParameters, ParameterError, ParameterGroup, PlantParameters, ReferenceParameters,
@@ -172,10 +173,8 @@ def shared_parameter_problems(groups: dict[str, dict[str, ParameterGroup]]) -> l
 
 def experiment_from_files(paths: list[str | Path], *, duration: float = 40.0, law: str | None = None,
                           payload_kg: float | None = None, seed: int | None = None,
-                          plant_model: str = "nonlinear"):
+                          plant_model: str = "nonlinear") -> ExperimentConfig:
     """An ExperimentConfig from parameter files plus the command line's overrides."""
-    from ..core.closed_loop import ExperimentConfig
-
     groups = {node: load_node_groups(paths, node) for node in NODES}
     problems = shared_parameter_problems(groups)
     if problems:
