@@ -1,8 +1,9 @@
 """The three nodes in one process, one executor, no launch: the ROS engine of ``run_experiment``.
 
-:func:`run_graph` builds plant_sim, angle_filter and controller from an
-:class:`~circhyd_ros.core.closed_loop.ExperimentConfig` (its groups become parameter
-overrides), a recorder node that subscribes to their topics, waits until every topic is
+:func:`run_graph` builds plant_sim, angle_filter and controller from parameter
+files, as ``ros2 run ... --params-file`` does (``run_experiment``), or from an
+:class:`~circhyd_ros.core.closed_loop.ExperimentConfig` as parameter overrides (the Python API),
+a recorder node that subscribes to their topics, waits until every topic is
 connected, starts the plant and spins until every sample is recorded.  In lock-step (default)
 the run reproduces :func:`~circhyd_ros.core.closed_loop.simulate` sample for sample; with
 ``realtime=True`` the plant ticks on the wall clock.
