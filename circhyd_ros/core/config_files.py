@@ -6,9 +6,11 @@ or all nodes (``/**``); nested mappings are flattened with dots as rcl does.  rc
 ``controller`` for ``/controller``, the node in the root namespace only, so the files in
 ``config/`` write ``/**/controller``: they then hold in any namespace (``-r __ns:=/left_hip``).
 This reader matches a key by the node name it ends with, whatever the namespace.
+A file over :data:`MAX_PARAMETER_FILE_BYTES` is refused before it is parsed.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -18,9 +20,21 @@ import yaml
 
 from .params import NODE_PARAMETER_GROUPS, ParameterError, ParameterGroup
 
+#: Largest parameter file read, in bytes: 14 times ``config/defaults.yaml`` with every comment.
+#: Parsing one this size takes well under a second; a larger file is refused unread.
+MAX_PARAMETER_FILE_BYTES = 256 * 1024
 
-class _Loader(yaml.SafeLoader):
-    """YAML 1.1 safe loading, but ``1e-12`` is a float, as rcl's parameter parser reads it."""
+
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """YAML 1.1 safe loading (libyaml, as rcl parses, where PyYAML has it), but ``1e-12`` is a
+    float, as rcl's parameter parser reads it, and anchors/aliases are refused, as rcl refuses
+    them (an alias re-used at every level would expand exponentially)."""
+
+    def construct_object(self, node, deep=False):
+        if node in self.constructed_objects or node in self.recursive_objects:
+            raise yaml.constructor.ConstructorError(
+                None, None, "anchors and aliases (&name, *name) are not supported in a parameter file", node.start_mark)
+        return super().construct_object(node, deep)
 
 
 _Loader.add_implicit_resolver(
@@ -41,18 +55,50 @@ def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def check_parameter_file_size(path: str | Path) -> None:
+    """ParameterError if the file at ``path`` holds more than :data:`MAX_PARAMETER_FILE_BYTES`
+    (a file that cannot be examined passes: whoever reads it says why)."""
+    try:
+        size = os.stat(path).st_size
+    except (OSError, ValueError):
+        return
+    if size > MAX_PARAMETER_FILE_BYTES:
+        raise ParameterError(f"parameter file {path} holds {size} bytes, more than the "
+                             f"{MAX_PARAMETER_FILE_BYTES} a parameter file may hold")
+
+
+def _yaml_reason(exc: yaml.YAMLError) -> str:
+    """A PyYAML error on one line: what is wrong and where."""
+    if isinstance(exc, yaml.MarkedYAMLError):
+        mark = exc.problem_mark or exc.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        what = " ".join(part for part in (exc.context, exc.problem) if part)
+        return f"{what}{where}"
+    return " ".join(str(exc).split())
+
+
 def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Flattened ``ros__parameters`` per node key of a parameter file.
 
-    Raises ParameterError with the file name for unreadable YAML or a wrong layout.
+    Raises ParameterError, on one line and naming the file, for a missing, oversized or
+    unreadable file, YAML that does not parse, or a wrong layout.
     """
     path = Path(path)
+    check_parameter_file_size(path)
     try:
-        data = yaml.load(path.read_text(), Loader=_Loader)
+        with path.open("rb") as stream:
+            raw = stream.read(MAX_PARAMETER_FILE_BYTES + 1)    # bounded even for a pipe or device
+        if len(raw) > MAX_PARAMETER_FILE_BYTES:
+            raise ParameterError(f"parameter file {path} holds more than the {MAX_PARAMETER_FILE_BYTES} "
+                                 "bytes a parameter file may hold")
+        data = yaml.load(raw.decode("utf-8"), Loader=_Loader)
     except FileNotFoundError:
         raise ParameterError(f"parameter file {path} does not exist") from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ParameterError(f"parameter file {path} is not readable YAML: {exc}") from None
+    except (OSError, UnicodeDecodeError, RecursionError) as exc:
+        reason = "nested too deeply" if isinstance(exc, RecursionError) else " ".join(str(exc).split())
+        raise ParameterError(f"parameter file {path} is not readable YAML: {reason}") from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"parameter file {path} is not readable YAML: {_yaml_reason(exc)}") from None
     if data is None:
         return {}
     if not isinstance(data, Mapping):

@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import textwrap
+import time
 
 import pytest
 
-from circhyd_ros.core.config_files import flatten, load_groups, node_values, read_parameter_file, split_groups
+from circhyd_ros.core.config_files import (MAX_PARAMETER_FILE_BYTES, flatten, load_groups, node_values,
+                                          read_parameter_file, split_groups)
 from circhyd_ros.core.params import FilterParameters, ParameterError, TimingParameters
 
 
@@ -156,3 +158,51 @@ def test_binary_file_is_not_yaml(tmp_path):
     path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe")
     with pytest.raises(ParameterError, match="is not readable YAML"):
         read_parameter_file(path)
+
+
+def test_every_parse_error_is_one_line(tmp_path):
+    path = write(tmp_path, "controller:\n  ros__parameters: {law: pid\n")
+    with pytest.raises(ParameterError, match=r"is not readable YAML: .* at line \d+, column \d+") as info:
+        read_parameter_file(path)
+    assert "\n" not in str(info.value)
+
+
+def test_oversized_file_is_refused_before_parsing(tmp_path):
+    # Valid YAML, one list element too many bytes: refused by its size, not by its content.
+    head = "controller:\n  ros__parameters:\n    reference:\n      sines_amplitudes_deg: ["
+    body = head + ", ".join(["1.0"] * (MAX_PARAMETER_FILE_BYTES // 5)) + "]\n"
+    assert len(body) > MAX_PARAMETER_FILE_BYTES
+    path = write(tmp_path, body)
+    started = time.perf_counter()
+    with pytest.raises(ParameterError, match=rf"holds {len(body)} bytes, more than the {MAX_PARAMETER_FILE_BYTES}"):
+        read_parameter_file(path)
+    assert time.perf_counter() - started < 0.1
+    with pytest.raises(ParameterError, match="more than the"):
+        load_groups([path], "controller")
+
+
+def test_a_file_at_the_size_limit_is_read(tmp_path):
+    text = "controller:\n  ros__parameters:\n    law: pid\n"
+    path = write(tmp_path, text + "#" * (MAX_PARAMETER_FILE_BYTES - len(text) - 1) + "\n")
+    assert path.stat().st_size == MAX_PARAMETER_FILE_BYTES
+    assert read_parameter_file(path) == {"controller": {"law": "pid"}}
+
+
+def test_a_device_is_read_no_further_than_the_limit():
+    with pytest.raises(ParameterError, match="more than the .* bytes a parameter file may hold"):
+        read_parameter_file("/dev/zero")
+
+
+def test_aliases_are_refused_as_rcl_refuses_them(tmp_path):
+    # Each level names the one before twice: flattened, 2**20 entries.
+    levels = ["a0: &a0 {x: 1, y: 1}"] + [f"a{i}: &a{i} {{p: *a{i - 1}, q: *a{i - 1}}}" for i in range(1, 20)]
+    path = write(tmp_path, "controller:\n  ros__parameters:\n" + "".join(f"    {line}\n" for line in levels))
+    with pytest.raises(ParameterError, match=r"anchors and aliases \(&name, \*name\) are not supported .* at line 3"):
+        read_parameter_file(path)
+
+
+def test_deep_nesting_is_one_line(tmp_path):
+    path = write(tmp_path, "controller:\n  ros__parameters:\n    law: " + "[" * 50000 + "]" * 50000 + "\n")
+    with pytest.raises(ParameterError, match="is not readable YAML") as info:
+        read_parameter_file(path)
+    assert "\n" not in str(info.value)
