@@ -25,14 +25,26 @@ from circhyd_ros.core.params import ParameterError, ParameterGroup
 
 NODES = ("plant_sim", "angle_filter", "controller")
 
+#: Longest run, in simulated seconds. The run holds its time series in memory, about 1.3 MB per
+#: simulated second (an hour: about 5 GB).
+MAX_DURATION = 3600.0
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (exit 2), without the usage block."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="run_experiment", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = _OneLineParser(prog="run_experiment", description=__doc__.splitlines()[0],
+                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
                         help="control law (default: the params file's, else afsmc)")
     parser.add_argument("--payload-kg", type=float, default=None, help="payload mass (Case 2: 10)")
-    parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds")
+    parser.add_argument("--duration", type=float, default=40.0,
+                        help=f"simulated seconds, at most {MAX_DURATION:g} and at least one sample")
     parser.add_argument("--params-file", action="append", default=[], metavar="YAML",
                         help="ROS parameter file (repeatable, later files win); a bare name such as "
                         "paper_gains.yaml is also looked up in the package's share/circhyd_ros/config")
@@ -48,8 +60,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="chunk compression of DIR/run.mcap")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        parser.error("--duration must be a positive number of seconds")
+    if not (math.isfinite(args.duration) and 0.0 < args.duration <= MAX_DURATION):
+        parser.error(f"--duration must be a number of seconds in (0, {MAX_DURATION:g}] (got {args.duration:g})")
     if args.payload_kg is not None and not (math.isfinite(args.payload_kg) and args.payload_kg >= 0):
         parser.error("--payload-kg must be a non-negative number")
     if args.realtime and args.engine != "ros":
@@ -141,6 +153,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, ValueError) as exc:
         print(f"run_experiment: {exc}", file=sys.stderr)
         return 2
+    if config.samples < 1:
+        print(f"run_experiment: --duration {args.duration:g} s is shorter than one sample "
+              f"({config.timing.sample_period:g} s)", file=sys.stderr)
+        return 2
     if args.output is not None:
         try:
             args.output.mkdir(parents=True, exist_ok=True)
@@ -166,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("run_experiment: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        print(f"run_experiment: out of memory for a {config.duration:g} s run", file=sys.stderr)
+        return 1
     except BagError as exc:
         print(f"run_experiment: recording failed: {exc}", file=sys.stderr)
         return 1
