@@ -8,11 +8,14 @@ runs; so everything here spins with finite timeouts: :func:`spin_for` (the loops
 """
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import gc
 import os
+import re
 import signal
 import sys
+import tempfile
 import threading
 import time
 from types import MappingProxyType
@@ -30,6 +33,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.task import Future
 
+from ..core.config_files import check_parameter_file_size
 from ..core.params import ParameterError
 
 EXECUTORS = ("events", "single", "multi")
@@ -221,13 +225,76 @@ class SigintFlag:
             self.received or not rclpy.ok())
 
 
+def ros_params_files(argv: Sequence[str]) -> list[str]:
+    """The files ``--params-file FILE`` names inside the ``--ros-args ... [--]`` sections of ``argv``."""
+    files, in_ros_args = [], False
+    tokens = iter(argv)
+    for token in tokens:
+        if token == "--ros-args":
+            in_ros_args = True
+        elif token == "--":
+            in_ros_args = False
+        elif in_ros_args and token == "--params-file":
+            path = next(tokens, None)
+            if path is not None:
+                files.append(path)
+    return files
+
+
+@contextlib.contextmanager
+def _stderr_held():
+    """Holds what is written to file descriptor 2 (C code included) in the block; the yielded
+    list's first item says whether to write it out at the end (True) or drop it."""
+    replay = [True]
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:                          # no stderr at all: nothing to hold
+        yield replay
+        return
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield replay
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if replay[0]:
+                held.seek(0)
+                os.write(2, held.read())
+
+
+def init_refused(args: Sequence[str] | None) -> str | None:
+    """``rclpy.init(args=args)``; None, or one line saying why the arguments were refused.
+
+    A ``--params-file`` over the size limit is refused before rcl reads it. rcl refuses a bad
+    ``-p``, ``-r``, ``--log-level`` or parameter file with an RCLError carrying its source
+    locations, after logging "Failed to parse global arguments"; that line is dropped and the
+    reason kept."""
+    try:
+        for path in ros_params_files(sys.argv if args is None else args):
+            check_parameter_file_size(path)
+    except ParameterError as exc:
+        return str(exc)
+    with _stderr_held() as replay:
+        try:
+            rclpy.init(args=args)
+        except RCLError as exc:
+            replay[0] = False
+            reason = re.sub(r",? at /\S+:\d+", "", str(exc)).removeprefix("failed to initialize rcl: ")
+            reason = reason.replace(". Error: error not set", "")
+            return "invalid ROS arguments: " + " ".join(reason.split())
+    return None
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
              startup_errors: Mapping[type[Exception], int] = MappingProxyType({ParameterError: 2}),
              body: Callable[[Node, Executor], int | None] | None = None,
              finish: Callable[[Node], int | None] | None = None) -> int:
     """``main()`` of a node executable in the demo_nodes_py style; the process exit code.
 
-    Initializes rclpy with ``args`` and builds the node: an exception listed in
+    Initializes rclpy with ``args`` (arguments rcl refuses: one line, exit 2; see
+    :func:`init_refused`) and builds the node: an exception listed in
     ``startup_errors`` is logged and gives its exit code (default: a parameter error gives 2).
     Then ``body(node, executor)`` runs on the executor the node's ``executor_kind`` names (if it
     has one; else an EventsExecutor; default body: spin until Ctrl-C or shutdown) and gives the exit code (None: 0). Ctrl-C ends it cleanly. However it ended,
@@ -235,7 +302,10 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
     """
     status = 0
     with SigintFlag() as sigint:
-        rclpy.init(args=args)
+        refused = init_refused(args)
+        if refused is not None:
+            rclpy.logging.get_logger("circhyd_ros").fatal(refused)
+            return 2
         node = None
         executor = None
         try:
