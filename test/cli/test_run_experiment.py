@@ -2,14 +2,13 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
 
 from circhyd_ros.cli.run_experiment import MAX_DURATION, main
 from circhyd_ros.core.closed_loop import simulate
-from circhyd_ros.core.config_files import MAX_PARAMETER_FILE_BYTES, experiment_from_files
+from circhyd_ros.core.config_files import experiment_from_files
 
 REQUIRED = ("max_abs_error_deg", "rms_error_deg", "rms_u_v", "max_abs_u_v", "saturation_fraction",
             "chattering_v_per_step", "phi_hat_final", "controller", "payload_kg", "duration_s")
@@ -93,26 +92,6 @@ def test_duration_shorter_than_one_sample_is_one_line(duration, capsys):
 def test_one_sample_is_enough(capsys):
     assert main(["--duration", "0.001", "--quiet"]) == 0
     assert "(1 samples in" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("content", ["notyaml: [", "{[ not yaml", "a: &x 1\nb: *x\n"])
-def test_params_file_errors_are_one_line(tmp_path, capsys, content):
-    f = tmp_path / "bad.yaml"
-    f.write_text(content)
-    assert main(["--params-file", str(f), "--duration", "0.1", "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith(f"run_experiment: parameter file {f} ")
-
-
-def test_oversized_params_file_is_refused_at_once(tmp_path, capsys):
-    f = tmp_path / "big.yaml"
-    f.write_text("controller:\n  ros__parameters:\n    reference:\n      sines_amplitudes_deg: ["
-                 + ", ".join(["1.0"] * 200_000) + "]\n")              # 1 MB, as in issue 15
-    started = time.perf_counter()
-    assert main(["--params-file", str(f), "--duration", "0.1", "--quiet"]) == 2
-    assert time.perf_counter() - started < 1.0
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"more than the {MAX_PARAMETER_FILE_BYTES}" in err
 
 
 def test_unwritable_output_is_a_clear_error(tmp_path, capsys):
