@@ -36,7 +36,7 @@ Keeping x1, x2, x3 in one message gives them one stamp; standard consumers of ``
 read position and velocity as usual.
 
 The 1 kHz topics are reliable, keep-last 10, volatile (:data:`LOOP_QOS`): measured here
-(``benchmarks/bench_qos.py``, README "Results"), reliable keep-last 10 lost nothing at 1 kHz while
+(``benchmarks/bench_qos.py``, docs/benchmarks.md), reliable keep-last 10 lost nothing at 1 kHz while
 reliable keep-last 1, best-effort keep-last 1 and best-effort keep-last 10 lost 0.54 %, 0.46 % and
 2.36 % under load; a reliable reader costs nothing extra when nothing is lost.  Publishers accept
 ``qos_overrides`` parameters.
