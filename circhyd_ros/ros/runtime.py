@@ -25,7 +25,7 @@ import rclpy
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.context import Context
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import NameValidationException, ParameterException, ParameterUninitializedException
 from rclpy.executors import (Executor, ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
 from rclpy.experimental import EventsExecutor
@@ -294,7 +294,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
     """``main()`` of a node executable in the demo_nodes_py style; the process exit code.
 
     Initializes rclpy with ``args`` (arguments rcl refuses: one line, exit 2; see
-    :func:`init_refused`) and builds the node: an exception listed in
+    :func:`init_refused`) and builds the node: an override rclpy refuses (a wrong type, an
+    invalid name) is one line and exit 2, an exception listed in
     ``startup_errors`` is logged and gives its exit code (default: a parameter error gives 2).
     Then ``body(node, executor)`` runs on the executor the node's ``executor_kind`` names (if it
     has one; else an EventsExecutor; default body: spin until Ctrl-C or shutdown) and gives the exit code (None: 0). Ctrl-C ends it cleanly. However it ended,
@@ -313,6 +314,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
                 return 0
             try:
                 node = factory()
+            except (ParameterException, NameValidationException) as exc:    # rclpy's checks of -p, -r values
+                rclpy.logging.get_logger("circhyd_ros").fatal(f"invalid ROS arguments: {exc}")
+                return 2
             except tuple(startup_errors) as exc:
                 rclpy.logging.get_logger("circhyd_ros").fatal(str(exc))
                 return next(code for kind, code in startup_errors.items() if isinstance(exc, kind))

@@ -1,5 +1,5 @@
 """Node executables refuse bad ROS arguments and parameter files at start-up with one line and
-exit 2, never an rcl traceback (issue 15, item 8); see runtime.init_refused."""
+exit 2, never an rcl or rclpy traceback (issue 15, item 8); see runtime.init_refused and run_node."""
 from __future__ import annotations
 
 import os
@@ -44,8 +44,12 @@ def files(tmp_path):
     ("plant_node", ["--params-file", "{alias}"], "Will not support aliasing at line 4"),
     ("filter_node", ["-r", "bad"], "Couldn't parse remap rule: '-r bad'"),
     ("controller_node", ["--log-level", "foo"], "Couldn't parse log level"),
+    # refused by rclpy when the node declares the parameter (recorder and replay declare their own)
+    ("replay_node", ["-p", "rate:=-1", "-p", "path:=run.mcap"],
+     "Trying to set parameter 'rate' to '-1' of type 'INTEGER', expecting type 'DOUBLE'"),
+    ("recorder_node", ["-p", "compression:=5"], "parameter 'compression' to '5' of type 'INTEGER'"),
 ])
-def test_arguments_rcl_refuses_are_one_line_and_exit_2(files, module, args, reason):
+def test_arguments_rcl_or_rclpy_refuse_are_one_line_and_exit_2(files, module, args, reason):
     done, _ = _start(module, *(a.format(**files) for a in args))
     assert done.returncode == 2, done.stdout
     lines = done.stdout.splitlines()
