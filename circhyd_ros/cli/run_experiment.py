@@ -16,6 +16,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import NoReturn
 
 from circhyd_ros.core.closed_loop import SimulationResult, simulate
 from circhyd_ros.core.config_files import experiment_from_files, load_groups, set_values
@@ -33,7 +34,7 @@ MAX_DURATION = 3600.0
 class _OneLineParser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (exit 2), without the usage block."""
 
-    def error(self, message: str):
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 

@@ -30,7 +30,7 @@ class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     float, as rcl's parameter parser reads it, and anchors/aliases are refused, as rcl refuses
     them (an alias re-used at every level would expand exponentially)."""
 
-    def construct_object(self, node, deep=False):
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
         if node in self.constructed_objects or node in self.recursive_objects:
             raise yaml.constructor.ConstructorError(
                 None, None, "anchors and aliases (&name, *name) are not supported in a parameter file", node.start_mark)
@@ -88,7 +88,7 @@ def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     try:
         with path.open("rb") as stream:
             raw = stream.read(MAX_PARAMETER_FILE_BYTES + 1)    # bounded even for a pipe or device
-        if len(raw) > MAX_PARAMETER_FILE_BYTES:
+        if len(raw) > MAX_PARAMETER_FILE_BYTES:                  # grew since, or not a regular file
             raise ParameterError(f"parameter file {path} holds more than the {MAX_PARAMETER_FILE_BYTES} "
                                  "bytes a parameter file may hold")
         data = yaml.load(raw.decode("utf-8"), Loader=_Loader)

@@ -19,7 +19,7 @@ import tempfile
 import threading
 import time
 from types import MappingProxyType
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Iterator, Mapping, Sequence
 
 import rclpy
 from rclpy.clock import Clock
@@ -242,7 +242,7 @@ def ros_params_files(argv: Sequence[str]) -> list[str]:
 
 
 @contextlib.contextmanager
-def _stderr_held():
+def _stderr_held() -> Iterator[list[bool]]:
     """Holds what is written to file descriptor 2 (C code included) in the block; the yielded
     list's first item says whether to write it out at the end (True) or drop it."""
     replay = [True]
