@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from circhyd_ros.cli.run_experiment import main
+from circhyd_ros.cli.run_experiment import MAX_DURATION, main
 from circhyd_ros.core.closed_loop import simulate
 from circhyd_ros.ros.node_params import experiment_from_files
 
@@ -63,13 +63,35 @@ def test_missing_params_file(capsys):
 
 
 @pytest.mark.parametrize("argv", [["--duration", "-1"], ["--duration", "nan"], ["--payload-kg", "-2"],
-                                  ["--realtime"], ["--controller", "lqr"],
+                                  ["--realtime"], ["--controller", "lqr"], ["--duration", "abc"],
                                   ["--engine", "ros", "--plant-model", "reduced"]])
 def test_bad_options_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
-    assert "Traceback" not in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("run_experiment: ")
+
+
+@pytest.mark.parametrize("duration", ["1e9", "3600.001", "inf"])
+def test_duration_beyond_the_cap_is_refused_before_anything_is_allocated(duration, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--duration", duration, "--quiet"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"in (0, {MAX_DURATION:g}]" in err
+
+
+@pytest.mark.parametrize("duration", ["1e-9", "0.0004"])
+def test_duration_shorter_than_one_sample_is_one_line(duration, capsys):
+    assert main(["--duration", duration, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"run_experiment: --duration {float(duration):g} s is shorter than one sample (0.001 s)\n"
+
+
+def test_one_sample_is_enough(capsys):
+    assert main(["--duration", "0.001", "--quiet"]) == 0
+    assert "(1 samples in" in capsys.readouterr().out
 
 
 def test_unwritable_output_is_a_clear_error(tmp_path, capsys):
