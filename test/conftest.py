@@ -13,7 +13,6 @@ Subprocesses started by tests inherit these variables through ``os.environ``.
 """
 import os
 import random
-import subprocess
 import sys
 from pathlib import Path
 
@@ -47,42 +46,19 @@ os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(_prefixes)
 if sys.path[:1] != [str(REPO_ROOT)]:
     sys.path.insert(0, str(REPO_ROOT))
 
-
-def shared_dir() -> Path:
-    """The project's read-only ``shared/`` folder: ``CIRCHYD_SHARED_DIR``, else beside the repository,
-    else beside the local repository this one was cloned from (``git clone . /tmp/fresh``).
-
-    The tests that read the rosbag2-written MCAP there fail (never skip) when it is missing.
-    """
-    override = os.environ.get('CIRCHYD_SHARED_DIR', '').strip()
-    if override:
-        return Path(override)
-    beside = REPO_ROOT.parent / 'shared'
-    if beside.is_dir():
-        return beside
-    origin = subprocess.run(['git', '-C', str(REPO_ROOT), 'config', '--get', 'remote.origin.url'],
-                            capture_output=True, text=True).stdout.strip()
-    if origin and Path(origin).is_dir():               # a local path, not a URL
-        return Path(origin).resolve().parent / 'shared'
-    return beside
-
-
-def shared_rosbag2_file() -> Path:
-    """``shared/rosbag2/only_topics.mcap``, written by rosbag2 itself (see its README there)."""
-    path = shared_dir() / 'rosbag2' / 'only_topics.mcap'
-    if not path.is_file():
-        pytest.fail(f'{path} is missing: the rosbag2 compatibility tests need the shared/ folder beside '
-                    f'the repository (or CIRCHYD_SHARED_DIR pointing at it)')
-    return path
-
-
 import pytest  # noqa: E402  (after the environment is set)
 
 
+#: An MCAP file written by rosbag2 itself (see test/fixtures/README.md).
+ROSBAG2_FILE = REPO_ROOT / 'test' / 'fixtures' / 'only_topics.mcap'
+
+
 @pytest.fixture
-def shared_bag() -> Path:
-    """The rosbag2-written MCAP of shared/ (fails, never skips, when it is missing)."""
-    return shared_rosbag2_file()
+def rosbag2_bag() -> Path:
+    """The rosbag2-written MCAP of test/fixtures/ (fails, never skips, when it is missing)."""
+    if not ROSBAG2_FILE.is_file():
+        pytest.fail(f'{ROSBAG2_FILE} is missing (see test/fixtures/README.md)')
+    return ROSBAG2_FILE
 
 
 def pytest_report_header(config):

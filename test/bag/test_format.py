@@ -32,9 +32,9 @@ def _summary(path):
 
 
 # -- schemas ---------------------------------------------------------------------------------
-def test_schema_text_layout_matches_rosbag2(shared_bag, monkeypatch):
+def test_schema_text_layout_matches_rosbag2(rosbag2_bag, monkeypatch):
     """Fed the .msg texts rosbag2 saw (split out of its own file), the builder gives its schema byte for byte."""
-    summary = _summary(shared_bag)
+    summary = _summary(rosbag2_bag)
     texts = {}
     for s in summary.schemas.values():
         parts = s.data.decode().split("\n" + schema.SEPARATOR)
@@ -73,8 +73,8 @@ def test_installed_schema_texts_parse_and_hash(type_name):
     assert schema.type_hash(type_name).startswith("RIHS01_") and len(schema.type_hash(type_name)) == 71
 
 
-def test_type_hashes_equal_rosbag2s(shared_bag):
-    summary = _summary(shared_bag)
+def test_type_hashes_equal_rosbag2s(rosbag2_bag):
+    summary = _summary(rosbag2_bag)
     for ch in summary.channels.values():
         name = summary.schemas[ch.schema_id].name
         if name.startswith("rcl_interfaces/"):
@@ -90,8 +90,8 @@ def test_missing_definition_is_rosbag2s_unknown(tmp_path):
 
 
 # -- QoS -------------------------------------------------------------------------------------
-def test_qos_integer_form_reads_and_layout_is_yaml_cpp(shared_bag):
-    summary = _summary(shared_bag)
+def test_qos_integer_form_reads_and_layout_is_yaml_cpp(rosbag2_bag):
+    summary = _summary(rosbag2_bag)
     for ch in summary.channels.values():
         text = ch.metadata["offered_qos_profiles"]
         raw = yaml.safe_load(text)
@@ -206,8 +206,8 @@ def test_round_trip_two_independent_readers(tmp_path, compression):
         assert set(e["topic_metadata"]["offered_qos_profiles"][0]) == DOC_QOS_KEYS
 
 
-def test_reader_reads_rosbag2s_file(shared_bag):
-    r = BagReader(shared_bag)
+def test_reader_reads_rosbag2s_file(rosbag2_bag):
+    r = BagReader(rosbag2_bag)
     assert r.profile == "ros2" and r.report.complete
     assert {c.topic: c.type for c in r.channels.values()} == {
         "/rosout": "rcl_interfaces/msg/Log", "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
@@ -217,7 +217,7 @@ def test_reader_reads_rosbag2s_file(shared_bag):
     assert info["version"] == 8 and info["message_count"] == 7
     assert all(set(p) == DOC_QOS_KEYS for e in info["topics_with_message_count"]
                for p in e["topic_metadata"]["offered_qos_profiles"])
-    assert [m[3] for m in read_with_mcap(shared_bag)] and len(read_with_rclpy(shared_bag)) == 7
+    assert [m[3] for m in read_with_mcap(rosbag2_bag)] and len(read_with_rclpy(rosbag2_bag)) == 7
 
 
 def test_truncated_file_reads_complete_chunks(tmp_path):

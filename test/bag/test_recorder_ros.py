@@ -209,9 +209,9 @@ def test_recorder_class_for_the_graph_runner(h, tmp_path):
 
 
 # -- replay ----------------------------------------------------------------------------------
-def test_replay_of_rosbag2s_file_publishes_its_parameter_events(h, shared_bag):
+def test_replay_of_rosbag2s_file_publishes_its_parameter_events(h, rosbag2_bag):
     replay = ReplayNode(context=h.context, namespace=h.namespace, parameter_overrides=[
-        Parameter("path", value=str(shared_bag)), Parameter("wait_for_subscribers", value=True),
+        Parameter("path", value=str(rosbag2_bag)), Parameter("wait_for_subscribers", value=True),
         Parameter("topics", value=["/parameter_events", "/events/write_split"]), Parameter("rate", value=1.0)])
     h.adopt(replay)
     assert "/events/write_split" in replay.result.skipped
@@ -221,7 +221,7 @@ def test_replay_of_rosbag2s_file_publishes_its_parameter_events(h, shared_bag):
     listener.create_subscription(ParameterEvent, "/parameter_events", got.append, QoSProfile(depth=100), raw=True)
     result = replay.play(h.executor)
     h.spin_until(lambda: False, 0.3)
-    expected = [m for m in BagReader(shared_bag).messages("/parameter_events")]
+    expected = [m for m in BagReader(rosbag2_bag).messages("/parameter_events")]
     assert result.published["/parameter_events"] == 7 and result.report.complete
     # The file's messages, decoded, in order (the listener may also see live nodes' events).
     want = [to_plain(deserialize_message(m.data, ParameterEvent)) for m in expected]
@@ -229,7 +229,7 @@ def test_replay_of_rosbag2s_file_publishes_its_parameter_events(h, shared_bag):
     matched = [s for s in seen if any(plain_equal(s, w) for w in want)]
     assert len(matched) == 7 and all(plain_equal(a, b) for a, b in zip(matched, want))
     from mcap_ros2._dynamic import generate_dynamic
-    ch = next(c for c in BagReader(shared_bag).channels.values() if c.topic == "/parameter_events")
+    ch = next(c for c in BagReader(rosbag2_bag).channels.values() if c.topic == "/parameter_events")
     dec = generate_dynamic(ch.type, ch.schema_text)[ch.type]
     assert all(plain_equal(to_plain(dec(m.data)), w) for m, w in zip(expected, want))
 

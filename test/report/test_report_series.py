@@ -183,8 +183,8 @@ def test_missing_file(tmp_path):
         series_from_recording(tmp_path / "nothing.mcap")
 
 
-def test_rosbag2_file_without_circhyd_topics(shared_bag):
-    path = shared_bag
+def test_rosbag2_file_without_circhyd_topics(rosbag2_bag):
+    path = rosbag2_bag
     with pytest.raises(RecordingError, match="no circhyd_ros topics.*/parameter_events"):
         series_from_recording(path)
 
