@@ -5,6 +5,8 @@ helpers), the recorder and the rclpy-free report reader all take the names from 
 """
 from __future__ import annotations
 
+import re
+
 MEASURED_JOINT_STATES = "measured_joint_states"
 JOINT_STATES = "joint_states"
 VALVE_COMMAND = "valve_command"
@@ -30,3 +32,17 @@ DIAGNOSTIC_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "er
                      "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
                      "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
                      "reference_jerk")
+
+
+def normalize_namespace(namespace: str | None) -> str:
+    """``'left_hip'``, ``'/left_hip/'`` -> ``'/left_hip'``; None, ``''``, ``'/'`` -> ``''`` (none).
+
+    ValueError for a name ROS does not accept (a namespace holds ``[A-Za-z0-9_/]``, no ``//``,
+    and no part starts with a digit)."""
+    ns = (namespace or "").strip().strip("/")
+    if not ns:
+        return ""
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*", ns):
+        raise ValueError(f"invalid namespace {namespace!r}: parts of letters, digits and '_', "
+                         "not starting with a digit, separated by '/'")
+    return "/" + ns

@@ -22,6 +22,7 @@ from circhyd_ros.core.config_files import experiment_from_files, load_groups, se
 from circhyd_ros.core.controllers import CONTROLLERS
 from circhyd_ros.core.metrics import METRIC_ROWS
 from circhyd_ros.core.params import ParameterError, ParameterGroup
+from circhyd_ros.topics import normalize_namespace
 
 NODES = ("plant_sim", "angle_filter", "controller")
 
@@ -46,6 +47,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="nonlinear plant (1)-(8) or the reduced model (9)")
     parser.add_argument("--compression", choices=("none", "zstd", "lz4"), default="zstd",
                         help="chunk compression of DIR/run.mcap")
+    parser.add_argument("--namespace", default=None, metavar="NS",
+                        help="ROS engine: namespace of the nodes and topics, e.g. /left_hip (default: none, "
+                        "the standalone graph's names; concurrent runs need distinct ROS_DOMAIN_IDs or namespaces)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration > 0):
@@ -54,6 +58,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--payload-kg must be a non-negative number")
     if args.realtime and args.engine != "ros":
         parser.error("--realtime needs --engine ros")
+    if args.namespace is not None:
+        if args.engine != "ros":
+            parser.error("--namespace needs --engine ros")
+        try:
+            args.namespace = normalize_namespace(args.namespace)
+        except ValueError as exc:
+            parser.error(f"--namespace: {exc}")
     if args.engine == "ros" and args.plant_model != "nonlinear":
         parser.error("--engine ros simulates the nonlinear plant only: use --engine core for --plant-model reduced")
     return args
@@ -162,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from circhyd_ros.ros.graph import run_graph
             result = run_graph(config, realtime=args.realtime, progress=progress, record_dir=args.output,
-                               compression=args.compression, node_parameters=local)
+                               compression=args.compression, node_parameters=local, namespace=args.namespace)
     except KeyboardInterrupt:
         print("run_experiment: interrupted", file=sys.stderr)
         return 130

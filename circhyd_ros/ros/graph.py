@@ -10,9 +10,7 @@ the run reproduces :func:`~circhyd_ros.core.closed_loop.simulate` sample for sam
 from __future__ import annotations
 
 import gc
-import itertools
 import math
-import os
 import time
 from typing import Callable, Mapping
 
@@ -28,6 +26,7 @@ from std_msgs.msg import Float64MultiArray
 from ..core.closed_loop import SERIES, ExperimentConfig, SimulationResult, experiment_metrics
 from ..core.controllers import CONTROLLERS
 from ..core.params import NODE_PARAMETER_GROUPS, ParameterError, ParameterGroup
+from ..topics import normalize_namespace
 from . import cdr
 from . import interfaces as names
 from .controller_node import ControllerNode
@@ -51,8 +50,6 @@ RECORD_BACKLOG = 20_000
 RECORD_PAUSE = 0.2
 #: Wall seconds of one spin slice of the run loop (progress, stall and backlog checks between them).
 SLICE = 0.05
-
-_run_ids = itertools.count()
 
 #: Series filled from plant/ground_truth and from controller/diagnostics (same element names);
 #: both layouts start with stamp_sec, stamp_nanosec.
@@ -250,9 +247,10 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
     context:
         An initialized rclpy Context to use; default a private one, shut down at the end.
     namespace:
-        Namespace of the four nodes; default a unique one, so that the run never talks to
-        another graph on the same ROS domain (``/clock`` is global; the graph does not read it).
-
+        Namespace of the four nodes (e.g. ``/left_hip``); default none, so that the topics are
+        those of the standalone graph (``/measured_joint_states``, ``/joint_states``...) and a
+        recording replays into one. Runs at the same time are kept apart by their ROS domain
+        (``ROS_DOMAIN_ID``) or, within one domain, by distinct namespaces.
     record_dir:
         Record every topic of the graph (plus ``/clock`` and ``/parameter_events``) to
         ``record_dir/run.mcap`` with the rosbag2-compatible recorder; the metrics then hold
@@ -274,13 +272,12 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         raise ValueError(f"the ROS engine simulates the nonlinear plant only (plant_model "
                          f"{config.plant_model!r}); use the core engine for the reduced model")
     overrides = node_overrides(config, lockstep=not realtime, node_parameters=node_parameters)   # before init
+    namespace = normalize_namespace(namespace)
     joint = next(p.value for p in overrides["controller"] if p.name == "joint_name")
     own_context = context is None
     if own_context:
         context = Context()
         rclpy.init(context=context, args=[])
-    if namespace is None:
-        namespace = f"/circhyd_graph_{os.getpid()}_{next(_run_ids)}"
     n = config.samples
     T = config.timing.sample_period
     common = {"context": context, "namespace": namespace, "use_global_arguments": False}
@@ -305,8 +302,9 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         if record_dir is not None:
             from .recorder_node import graph_topics, run_recorder
             from .series_recording import run_custom_data
+            engine = "ros realtime" if realtime else "ros lockstep"
             bag = run_recorder(context, record_dir, namespace=namespace, compression=compression,
-                               custom_data=run_custom_data(config, "ros realtime" if realtime else "ros lockstep"))
+                               lockstep=not realtime, custom_data=run_custom_data(config, engine))
             ex.add_node(bag.node)
             bag.start()
             bag_topics = graph_topics(namespace, lockstep=not realtime)

@@ -305,13 +305,14 @@ def graph_topics(namespace: str, *, lockstep: bool) -> list[str]:
 
 
 def run_recorder(node_or_context, output_dir, *, namespace: str, compression: str = "none",
-                 **options) -> Recorder:
-    """The Recorder of ``run_experiment --output DIR``: ``DIR/run.mcap``, every topic of the graph
-    in ``namespace`` plus ``/clock``, ``/parameter_events`` and ``/diagnostics``; not started yet.
+                 lockstep: bool = True, **options) -> Recorder:
+    """The Recorder of ``run_experiment --output DIR``: ``DIR/run.mcap``, the graph's topics
+    (:func:`graph_topics`: the loop's in ``namespace``, ``''`` for none, plus ``/diagnostics``,
+    ``/parameter_events`` and, in lock-step, ``/clock``); not started yet.
 
     Use::
 
-        rec = run_recorder(context, out_dir, namespace=ns, compression="zstd")
+        rec = run_recorder(context, out_dir, namespace=ns, compression="zstd", lockstep=True)
         executor.add_node(rec.node); rec.start()
         spin_until(executor, lambda: ... and rec.connected(graph_topics(ns, lockstep=...)), timeout)
         ... run ...
@@ -319,8 +320,8 @@ def run_recorder(node_or_context, output_dir, *, namespace: str, compression: st
         summary = rec.close()        # RecordingSummary: counts per topic, dropped, bytes
     """
     from pathlib import Path
-    return Recorder(node_or_context, Path(output_dir) / RUN_FILE, None, namespace=namespace,
-                    compression=compression, **options)
+    return Recorder(node_or_context, Path(output_dir) / RUN_FILE, graph_topics(namespace, lockstep=lockstep),
+                    namespace=namespace or None, compression=compression, **options)
 
 
 # -- the node -------------------------------------------------------------------------------
