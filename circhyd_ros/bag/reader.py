@@ -4,9 +4,9 @@
 schemas, channels, ``rosbag2`` metadata records and messages are collected as they come,
 chunks are decompressed and their CRC checked.  Where a record is cut off (a file truncated by a
 crash or a SIGKILL) or malformed, reading stops there; a chunk whose length is intact but whose
-content is damaged (bad CRC, undecompressable) is skipped and reading goes on after it.
-:attr:`BagReader.report` says whether the file was complete and, if not, at which byte offset
-and why reading stopped.  A missing file is :class:`BagNotFoundError`, a file that is not MCAP
+content is damaged (bad CRC, undecompressable) is skipped, as a :class:`SkippedChunk` (its
+number, bytes and why), and reading goes on after it.  :attr:`BagReader.report` says whether
+the file was complete and, if not, at which byte offset and why reading stopped.  A missing file is :class:`BagNotFoundError`, a file that is not MCAP
 :class:`BagFormatError` (both :class:`BagReadError`).
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Any, Iterator
 
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, ChunkIndex, Footer, Header, Metadata, Schema, Statistics
+from mcap.records import Channel, ChunkIndex, Footer, Header, Metadata, Schema, Statistics
 from mcap.data_stream import ReadDataStream
 
 from . import metadata as bag_info
@@ -85,6 +85,26 @@ class BagMessage:
         return self.channel.topic
 
 
+@dataclass(frozen=True)
+class SkippedChunk:
+    """A chunk whose framing is intact but whose content is not (bad CRC, undecompressable)."""
+
+    index: int                  # 0-based number of the chunk in the file
+    offset: int                 # byte offset of the chunk record
+    length: int                 # bytes of the record, its 9-byte opcode and length included
+    compression: str
+    reason: str
+    start_time: int | None = None   # the chunk's message log-time range (ns), from its header
+    end_time: int | None = None
+
+    def describe(self) -> str:
+        where = f"chunk {self.index} at bytes {self.offset}..{self.offset + self.length - 1}"
+        what = self.compression or "uncompressed"
+        if self.start_time is not None and self.end_time is not None:
+            what += f", messages logged {self.start_time / 1e9:.3f}..{self.end_time / 1e9:.3f} s"
+        return f"{where} ({what}): {self.reason}"
+
+
 @dataclass
 class ReadReport:
     """How far reading got."""
@@ -94,39 +114,50 @@ class ReadReport:
     complete: bool = False          # footer and closing magic read
     stopped_at: int | None = None   # byte offset of the record where reading stopped
     reason: str | None = None
-    skipped_chunks: list[tuple[int, str]] = field(default_factory=list)   # (offset, why)
+    skipped_chunks: list[SkippedChunk] = field(default_factory=list)
     messages: int = 0
 
     @property
     def ok(self) -> bool:
+        """The whole file was read: footer reached, no chunk skipped."""
         return self.complete and not self.skipped_chunks
+
+    def damage(self) -> str:
+        """What was not read, in one line ('' for a complete file)."""
+        parts = []
+        if self.stopped_at is not None:
+            parts.append(f"truncated: reading stopped at byte {self.stopped_at} of {self.file_size} "
+                         f"({self.reason})")
+        elif not self.complete:
+            parts.append(f"no footer ({self.reason or 'file not closed'})")
+        if self.skipped_chunks:
+            parts.append(f"skipped {len(self.skipped_chunks)} damaged chunk(s): "
+                         + "; ".join(c.describe() for c in self.skipped_chunks))
+        return "; ".join(parts)
 
     def describe(self) -> str:
         if self.ok:
             return f"{self.path}: complete, {self.messages} messages"
-        parts = []
-        if self.stopped_at is not None:
-            parts.append(f"reading stopped at byte {self.stopped_at} of {self.file_size}: {self.reason}")
-        elif not self.complete:
-            parts.append(f"no footer ({self.reason or 'file not closed'})")
-        for offset, why in self.skipped_chunks:
-            parts.append(f"skipped the damaged chunk at byte {offset} ({why})")
-        return f"{self.path}: {'; '.join(parts)}; {self.messages} messages were readable"
+        return f"{self.path}: {self.damage()}; {self.messages} messages were readable"
 
 
-class _Truncated(Exception):
-    pass
+#: A raw message as :meth:`BagReader.raw_messages` yields it: channel, log_time, publish_time,
+#: sequence, CDR bytes.
+RawMessage = tuple
 
 
 class BagReader:
     """A rosbag2-profile MCAP file: header, channels, rosbag2 metadata, messages, read report.
 
-    Opening scans the file once (so that every channel is known before the first message is
-    wanted); :meth:`messages` scans again and yields messages in file order (each chunk's
-    messages sorted by log time, which is file order for rosbag2 and for this package's writer).
+    With ``scan=True`` (default) opening reads the file once, so that every channel, metadata
+    record and any damage is known before the first message is wanted (what ``replay`` needs);
+    with ``scan=False`` opening reads only the magic, and channels and metadata are filled in as
+    :meth:`messages` reads (one pass: what ``report`` needs).  Every pass reads one record at a
+    time (memory bounded by the largest chunk) and yields messages in file order (each chunk's
+    sorted by log time, which is file order for rosbag2 and for this package's writer).
     """
 
-    def __init__(self, path: str | os.PathLike, *, validate_crc: bool = True):
+    def __init__(self, path: str | os.PathLike, *, validate_crc: bool = True, scan: bool = True):
         self.path = Path(path)
         self.validate_crc = validate_crc
         if not self.path.exists():
@@ -138,7 +169,9 @@ class BagReader:
                 head = f.read(len(MAGIC))
         except OSError as exc:
             raise BagReadError(f"cannot read recording {self.path}: {exc.strerror or exc}") from None
-        if head != MAGIC:
+        if len(head) == 0:
+            raise BagFormatError(f"{self.path} is empty, not an MCAP file")
+        if head != MAGIC[:len(head)]:
             raise BagFormatError(f"{self.path} is not an MCAP file (bad magic)")
         self.header: Header | None = None
         self.schemas: dict[int, Schema] = {}
@@ -147,9 +180,10 @@ class BagReader:
         self.statistics: Statistics | None = None
         self.chunk_indexes: list[ChunkIndex] = []
         self.report = ReadReport(str(self.path), self.path.stat().st_size)
-        for _ in self._scan(want_messages=False):
-            pass
-        self._channels_raw: dict[int, Channel] = {}
+        self._summary_read = False
+        if scan:
+            for _ in self._scan(None):
+                pass
 
     # -- public views ------------------------------------------------------------------------
     @property
@@ -171,19 +205,26 @@ class BagReader:
                 return bag_info.parse(record.metadata["serialized_metadata"])
         return None
 
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """The metadata records by name (the last of each name)."""
+        return {record.name: dict(record.metadata) for record in self.metadata_records}
+
     def messages(self, topics=None) -> Iterator[BagMessage]:
         """Messages (optionally of ``topics`` only); afterwards :attr:`report` tells how it ended."""
+        for ch, log_time, publish_time, seq, data in self.raw_messages(topics):
+            yield BagMessage(ch, log_time, publish_time, seq, bytes(data))
+
+    def raw_messages(self, topics=None) -> Iterator[RawMessage]:
+        """As :meth:`messages`, as ``(channel, log_time, publish_time, sequence, data)`` tuples
+        (``data`` a memoryview into its chunk, no copy): the fast path."""
         wanted = None if topics is None else set([topics] if isinstance(topics, str) else topics)
         self.report = ReadReport(str(self.path), self.path.stat().st_size)
-        for msg in self._scan(want_messages=True):
-            if wanted is None or msg.channel.topic in wanted:
-                self.report.messages += 1
-                yield msg
+        return self._scan(wanted)
 
     def message_counts(self) -> dict[str, int]:
         counts = {c.topic: 0 for c in self.channels.values()}
-        for msg in self.messages():
-            counts[msg.channel.topic] += 1
+        for ch, *_ in self.raw_messages():
+            counts[ch.topic] = counts.get(ch.topic, 0) + 1
         return counts
 
     # -- scanning ----------------------------------------------------------------------------
@@ -211,124 +252,152 @@ class BagReader:
             self._fill_schema(info, schema)
         self.channels[c.id] = info
 
-    def _decompress(self, chunk: Chunk) -> bytes:
-        if chunk.compression == "":
-            data = bytes(chunk.data)
-        elif chunk.compression == "zstd":
+    def _decompress(self, compression: str, data, uncompressed_size: int, uncompressed_crc: int) -> bytes:
+        if compression == "":
+            out = bytes(data)
+        elif compression == "zstd":
             if _zstd is None:
                 raise ValueError("zstd chunk but zstandard is not installed")
-            data = _zstd.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-        elif chunk.compression == "lz4":
+            try:
+                out = _zstd.ZstdDecompressor().decompress(data, max_output_size=uncompressed_size)
+            except _zstd.ZstdError as exc:
+                raise ValueError(f"zstd decompression failed ({exc})") from None
+        elif compression == "lz4":
             if _lz4 is None:
                 raise ValueError("lz4 chunk but lz4 is not installed")
-            data = _lz4.decompress(chunk.data)
+            try:
+                out = _lz4.decompress(data)
+            except RuntimeError as exc:
+                raise ValueError(f"lz4 decompression failed ({exc})") from None
         else:
-            raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
-        if len(data) != chunk.uncompressed_size:
-            raise ValueError(f"chunk decompressed to {len(data)} bytes, expected {chunk.uncompressed_size}")
-        if self.validate_crc and chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
-            raise ValueError("chunk CRC mismatch")
-        return data
+            raise ValueError(f"unsupported chunk compression {compression!r}")
+        if len(out) != uncompressed_size:
+            raise ValueError(f"chunk decompressed to {len(out)} bytes, expected {uncompressed_size}")
+        if self.validate_crc and uncompressed_crc != 0 and zlib.crc32(out) != uncompressed_crc:
+            raise ValueError("chunk CRC mismatch (its content is corrupt)")
+        return out
 
-    def _chunk_records(self, data: bytes, want_messages: bool) -> list:
+    def _chunk(self, body: bytes, wanted: set[str] | None, index: int, offset: int) -> list:
+        """The messages of one chunk record (schemas and channels in it are added); a damaged
+        chunk is recorded in the report and gives none."""
+        start_time = end_time = None
+        compression = ""
+        try:
+            start_time, end_time, _size, crc = struct.unpack_from("<QQQI", body, 0)
+            (clen,) = struct.unpack_from("<I", body, 28)
+            compression = bytes(body[32:32 + clen]).decode("utf-8")
+            pos = 32 + clen
+            (rlen,) = struct.unpack_from("<Q", body, pos)
+            pos += 8
+            if pos + rlen > len(body):
+                raise ValueError(f"records length {rlen} runs past the chunk")
+            data = self._decompress(compression, memoryview(body)[pos:pos + rlen], _size, crc)
+            return self._chunk_records(data, wanted)
+        except (ValueError, struct.error, UnicodeDecodeError, OverflowError, MemoryError, McapError) as exc:
+            self.report.skipped_chunks.append(SkippedChunk(index, offset, 9 + len(body), compression,
+                                                           str(exc) or type(exc).__name__, start_time, end_time))
+            return []
+
+    def _chunk_records(self, data: bytes, wanted: set[str] | None) -> list:
         out = []
         view = memoryview(data)
         pos, end = 0, len(data)
+        unpack = struct.unpack_from
+        channels = self.channels
+        report = self.report
+        skip: set[int] = set()
+        message = Opcode.MESSAGE
         while pos < end:
             if end - pos < 9:
                 raise ValueError("chunk ends inside a record header")
-            opcode = view[pos]
-            (length,) = struct.unpack_from("<Q", view, pos + 1)
+            opcode, length = unpack("<BQ", view, pos)
             body_start = pos + 9
-            if body_start + length > end:
-                raise ValueError("chunk record runs past the chunk")
-            body = view[body_start:body_start + length]
-            if opcode == Opcode.MESSAGE:
-                if want_messages:
-                    channel_id, sequence, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
-                    out.append(("m", channel_id, log_time, publish_time, sequence, bytes(body[22:])))
-                else:
-                    self.report.messages += 1
-            elif opcode == Opcode.SCHEMA:
-                out.append(("s", Schema.read(ReadDataStream(io.BytesIO(bytes(body))))))
-            elif opcode == Opcode.CHANNEL:
-                out.append(("c", Channel.read(ReadDataStream(io.BytesIO(bytes(body))))))
             pos = body_start + length
+            if pos > end:
+                raise ValueError("chunk record runs past the chunk")
+            if opcode == message:
+                channel_id, sequence, log_time, publish_time = unpack("<HIQQ", view, body_start)
+                if channel_id in skip:
+                    continue
+                ch = channels.get(channel_id)
+                if ch is None:
+                    continue
+                if wanted is not None and ch.topic not in wanted:
+                    skip.add(channel_id)
+                    continue
+                out.append((ch, log_time, publish_time, sequence, view[body_start + 22:pos]))
+            elif opcode == Opcode.SCHEMA:
+                self._add_schema(Schema.read(ReadDataStream(io.BytesIO(bytes(view[body_start:pos])))))
+            elif opcode == Opcode.CHANNEL:
+                self._add_channel(Channel.read(ReadDataStream(io.BytesIO(bytes(view[body_start:pos])))))
+        report.messages += len(out)
+        if any(out[i][1] > out[i + 1][1] for i in range(len(out) - 1)):
+            out.sort(key=lambda r: r[1])
         return out
 
-    def _scan(self, want_messages: bool) -> Iterator[BagMessage]:
+    def _scan(self, wanted: set[str] | None) -> Iterator[RawMessage]:
+        """One pass over the file; the first pass also collects the metadata records."""
         report = self.report
         size = report.file_size
+        first_pass = not self._summary_read
+        self._summary_read = True
+        chunks = 0
         with open(self.path, "rb") as f:
             f.seek(len(MAGIC))
             offset = len(MAGIC)
+            if size < len(MAGIC):
+                report.stopped_at, report.reason = 0, "file ends inside the magic (truncated)"
+                return
             while True:
                 head = f.read(9)
                 if len(head) == 0:
                     report.stopped_at, report.reason = offset, "end of file before the footer (file not closed)"
                     return
                 if len(head) < 9:
-                    report.stopped_at, report.reason = offset, "file ends inside a record header (truncated)"
+                    report.stopped_at, report.reason = offset, "file ends inside a record header"
                     return
-                opcode = head[0]
-                (length,) = struct.unpack_from("<Q", head, 1)
+                opcode, length = struct.unpack_from("<BQ", head, 0)
                 if offset + 9 + length > size:
                     report.stopped_at = offset
-                    report.reason = (f"record (opcode 0x{opcode:02x}) of {length} bytes runs past the end of "
-                                     "the file (truncated)")
+                    report.reason = (f"a record (opcode 0x{opcode:02x}) of {length} bytes runs past the end of "
+                                     "the file")
                     return
                 body = f.read(length)
-                stream = ReadDataStream(io.BytesIO(body))
                 try:
                     if opcode == Opcode.CHUNK:
-                        chunk = Chunk.read(stream)
-                        try:
-                            records = self._chunk_records(self._decompress(chunk), want_messages)
-                        except Exception as exc:  # damaged content, intact framing: skip the chunk
-                            report.skipped_chunks.append((offset, str(exc) or type(exc).__name__))
-                            records = []
-                        msgs = []
-                        for rec in records:
-                            if rec[0] == "s":
-                                self._add_schema(rec[1])
-                            elif rec[0] == "c":
-                                self._add_channel(rec[1])
-                            else:
-                                msgs.append(rec)
-                        msgs.sort(key=lambda r: r[2])
-                        for _, cid, log_time, publish_time, seq, data in msgs:
-                            ch = self.channels.get(cid)
-                            if ch is not None:
-                                yield BagMessage(ch, log_time, publish_time, seq, data)
+                        chunks += 1
+                        yield from self._chunk(body, wanted, chunks - 1, offset)
                     elif opcode == Opcode.MESSAGE:
-                        if not want_messages:
+                        cid, seq, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
+                        ch = self.channels.get(cid)
+                        if ch is not None and (wanted is None or ch.topic in wanted):
                             report.messages += 1
-                        else:
-                            cid, seq, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
-                            ch = self.channels.get(cid)
-                            if ch is not None:
-                                yield BagMessage(ch, log_time, publish_time, seq, bytes(body[22:]))
-                    elif opcode == Opcode.SCHEMA:
-                        self._add_schema(Schema.read(stream))
-                    elif opcode == Opcode.CHANNEL:
-                        self._add_channel(Channel.read(stream))
-                    elif opcode == Opcode.HEADER:
-                        self.header = Header.read(stream)
-                    elif opcode == Opcode.METADATA and not want_messages:
-                        self.metadata_records.append(Metadata.read(stream))
-                    elif opcode == Opcode.STATISTICS and not want_messages:
-                        self.statistics = Statistics.read(stream)
-                    elif opcode == Opcode.CHUNK_INDEX and not want_messages:
-                        self.chunk_indexes.append(ChunkIndex.read(stream))
-                    elif opcode == Opcode.FOOTER:
-                        Footer.read(stream)
-                        tail = f.read(len(MAGIC))
-                        if tail != MAGIC:
-                            report.stopped_at, report.reason = offset + 9 + length, "footer not followed by the magic"
+                            yield ch, log_time, publish_time, seq, memoryview(body)[22:]
+                    else:
+                        stream = ReadDataStream(io.BytesIO(body))
+                        if opcode == Opcode.SCHEMA:
+                            self._add_schema(Schema.read(stream))
+                        elif opcode == Opcode.CHANNEL:
+                            self._add_channel(Channel.read(stream))
+                        elif opcode == Opcode.HEADER:
+                            self.header = Header.read(stream)
+                        elif opcode == Opcode.METADATA and first_pass:
+                            self.metadata_records.append(Metadata.read(stream))
+                        elif opcode == Opcode.STATISTICS and first_pass:
+                            self.statistics = Statistics.read(stream)
+                        elif opcode == Opcode.CHUNK_INDEX and first_pass:
+                            self.chunk_indexes.append(ChunkIndex.read(stream))
+                        elif opcode == Opcode.FOOTER:
+                            Footer.read(stream)
+                            tail = f.read(len(MAGIC))
+                            if tail != MAGIC:
+                                report.stopped_at = offset + 9 + length
+                                report.reason = "footer not followed by the closing magic"
+                                return
+                            report.complete = True
                             return
-                        report.complete = True
-                        return
-                except (McapError, struct.error, UnicodeDecodeError, ValueError, EOFError) as exc:
+                except (McapError, struct.error, UnicodeDecodeError, ValueError, EOFError, OverflowError,
+                        MemoryError) as exc:
                     report.stopped_at = offset
                     report.reason = f"malformed record (opcode 0x{opcode:02x}): {exc or type(exc).__name__}"
                     return

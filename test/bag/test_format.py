@@ -251,7 +251,10 @@ def test_corrupt_chunk_is_skipped_and_reading_goes_on(tmp_path):
     r = BagReader(path)
     got = list(r.messages())
     assert r.report.complete and len(r.report.skipped_chunks) == 1
-    assert r.report.skipped_chunks[0][0] == bad.chunk_start_offset
+    skipped = r.report.skipped_chunks[0]
+    assert (skipped.index, skipped.offset, skipped.length) == (1, bad.chunk_start_offset, bad.chunk_length)
+    assert f"chunk 1 at bytes {bad.chunk_start_offset}..{bad.chunk_start_offset + bad.chunk_length - 1}" in \
+        r.report.describe()
     assert "CRC" in r.report.describe()
     assert 0 < len(got) < len(published)
 
