@@ -6,8 +6,9 @@ chunks are decompressed and their CRC checked.  Where a record is cut off (a fil
 crash or a SIGKILL) or malformed, reading stops there; a chunk whose length is intact but whose
 content is damaged (bad CRC, undecompressable) is skipped, as a :class:`SkippedChunk` (its
 number, bytes and why), and reading goes on after it.  :attr:`BagReader.report` says whether
-the file was complete and, if not, at which byte offset and why reading stopped.  A missing file is :class:`BagNotFoundError`, a file that is not MCAP
-:class:`BagFormatError` (both :class:`BagReadError`).
+the file was complete and, if not, at which byte offset and why reading stopped.  A missing
+file is :class:`BagNotFoundError`, a file that is not MCAP :class:`BagFormatError` (both
+:class:`BagReadError`).
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
+import numpy as np
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Footer, Header, Metadata, Schema, Statistics
@@ -170,9 +172,9 @@ class BagReader:
         except OSError as exc:
             raise BagReadError(f"cannot read recording {self.path}: {exc.strerror or exc}") from None
         if len(head) == 0:
-            raise BagFormatError(f"{self.path} is empty, not an MCAP file")
+            raise BagFormatError(f"{self.path}: empty file, not an MCAP file")
         if head != MAGIC[:len(head)]:
-            raise BagFormatError(f"{self.path} is not an MCAP file (bad magic)")
+            raise BagFormatError(f"{self.path}: not an MCAP file (bad magic)")
         self.header: Header | None = None
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, ChannelInfo] = {}
@@ -220,6 +222,15 @@ class BagReader:
         wanted = None if topics is None else set([topics] if isinstance(topics, str) else topics)
         self.report = ReadReport(str(self.path), self.path.stat().st_size)
         return self._scan(wanted)
+
+    def batches(self, topics=None) -> Iterator[tuple[ChannelInfo, np.ndarray, np.ndarray]]:
+        """As :meth:`raw_messages`, by blocks: ``(channel, log_times, rows)`` for the messages of
+        one channel and one size in one chunk, in file order within the block: ``log_times`` an
+        int64 array (ns), ``rows`` a uint8 matrix holding one message's CDR bytes per row.  For
+        readers that decode many messages at once (:class:`~circhyd_ros.bag.decode.FixedLayout`)."""
+        wanted = None if topics is None else set([topics] if isinstance(topics, str) else topics)
+        self.report = ReadReport(str(self.path), self.path.stat().st_size)
+        return self._scan(wanted, batches=True)
 
     def message_counts(self) -> dict[str, int]:
         counts = {c.topic: 0 for c in self.channels.values()}
@@ -277,7 +288,7 @@ class BagReader:
             raise ValueError("chunk CRC mismatch (its content is corrupt)")
         return out
 
-    def _chunk(self, body: bytes, wanted: set[str] | None, index: int, offset: int) -> list:
+    def _chunk(self, body: bytes, wanted: set[str] | None, index: int, offset: int, batches: bool = False) -> list:
         """The messages of one chunk record (schemas and channels in it are added); a damaged
         chunk is recorded in the report and gives none."""
         start_time = end_time = None
@@ -292,11 +303,18 @@ class BagReader:
             if pos + rlen > len(body):
                 raise ValueError(f"records length {rlen} runs past the chunk")
             data = self._decompress(compression, memoryview(body)[pos:pos + rlen], _size, crc)
-            return self._chunk_records(data, wanted)
+            return self._chunk_batches(data, wanted) if batches else self._chunk_records(data, wanted)
         except (ValueError, struct.error, UnicodeDecodeError, OverflowError, MemoryError, McapError) as exc:
             self.report.skipped_chunks.append(SkippedChunk(index, offset, 9 + len(body), compression,
                                                            str(exc) or type(exc).__name__, start_time, end_time))
             return []
+
+    def _definition(self, opcode: int, body) -> None:
+        """A schema or channel record found in a chunk (other records there are ignored)."""
+        if opcode == Opcode.SCHEMA:
+            self._add_schema(Schema.read(ReadDataStream(io.BytesIO(bytes(body)))))
+        elif opcode == Opcode.CHANNEL:
+            self._add_channel(Channel.read(ReadDataStream(io.BytesIO(bytes(body)))))
 
     def _chunk_records(self, data: bytes, wanted: set[str] | None) -> list:
         out = []
@@ -326,16 +344,58 @@ class BagReader:
                     skip.add(channel_id)
                     continue
                 out.append((ch, log_time, publish_time, sequence, view[body_start + 22:pos]))
-            elif opcode == Opcode.SCHEMA:
-                self._add_schema(Schema.read(ReadDataStream(io.BytesIO(bytes(view[body_start:pos])))))
-            elif opcode == Opcode.CHANNEL:
-                self._add_channel(Channel.read(ReadDataStream(io.BytesIO(bytes(view[body_start:pos])))))
+            else:
+                self._definition(opcode, view[body_start:pos])
         report.messages += len(out)
         if any(out[i][1] > out[i + 1][1] for i in range(len(out) - 1)):
             out.sort(key=lambda r: r[1])
         return out
 
-    def _scan(self, wanted: set[str] | None) -> Iterator[RawMessage]:
+    def _chunk_batches(self, data: bytes, wanted: set[str] | None) -> list:
+        view = memoryview(data)
+        pos, end = 0, len(data)
+        unpack = struct.unpack_from
+        starts: dict[int, list[int]] = {}
+        message = Opcode.MESSAGE
+        while pos < end:
+            if end - pos < 9:
+                raise ValueError("chunk ends inside a record header")
+            opcode, length = unpack("<BQ", view, pos)
+            body_start = pos + 9
+            if body_start + length > end:
+                raise ValueError("chunk record runs past the chunk")
+            if opcode == message:
+                if length < 22:
+                    raise ValueError("message record shorter than its header")
+                (channel_id,) = unpack("<H", view, body_start)
+                found = starts.get(channel_id)
+                if found is None:
+                    found = starts[channel_id] = []
+                found.append(pos)
+            else:
+                self._definition(opcode, view[body_start:body_start + length])
+            pos = body_start + length
+        buf = np.frombuffer(data, dtype=np.uint8)
+        eight = np.arange(8)
+        out = []
+        for channel_id, found in starts.items():
+            ch = self.channels.get(channel_id)
+            if ch is None or (wanted is not None and ch.topic not in wanted):
+                continue
+            at = np.asarray(found, dtype=np.int64)
+            log_times = buf[(at + 15)[:, None] + eight].view("<u8")[:, 0].astype(np.int64)   # 9 + channel, sequence
+            if np.any(log_times[1:] < log_times[:-1]):
+                order = np.argsort(log_times, kind="stable")
+                at, log_times = at[order], log_times[order]
+            lengths = buf[(at + 1)[:, None] + eight].view("<u8")[:, 0].astype(np.int64)
+            for length in np.unique(lengths):
+                same = lengths == length
+                rows = buf[(at[same] + 31)[:, None] + np.arange(int(length) - 22)]       # 9 + the 22-byte header
+                out.append((ch, log_times[same], rows))
+            self.report.messages += at.size
+        return out
+
+    def _scan(self, wanted: set[str] | None, batches: bool = False) -> Iterator[RawMessage]:
         """One pass over the file; the first pass also collects the metadata records."""
         report = self.report
         size = report.file_size
@@ -366,13 +426,16 @@ class BagReader:
                 try:
                     if opcode == Opcode.CHUNK:
                         chunks += 1
-                        yield from self._chunk(body, wanted, chunks - 1, offset)
+                        yield from self._chunk(body, wanted, chunks - 1, offset, batches)
                     elif opcode == Opcode.MESSAGE:
                         cid, seq, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
                         ch = self.channels.get(cid)
                         if ch is not None and (wanted is None or ch.topic in wanted):
                             report.messages += 1
-                            yield ch, log_time, publish_time, seq, memoryview(body)[22:]
+                            if batches:
+                                yield ch, np.array([log_time], dtype=np.int64), np.frombuffer(body, np.uint8)[None, 22:]
+                            else:
+                                yield ch, log_time, publish_time, seq, memoryview(body)[22:]
                     else:
                         stream = ReadDataStream(io.BytesIO(body))
                         if opcode == Opcode.SCHEMA:

@@ -6,10 +6,12 @@
 One recording: OUTPUT/metrics.json, tracking.png, adaptation.png (when the controller
 diagnostics were recorded).  Several: the same in OUTPUT/<file stem>/ for each, and
 OUTPUT/comparison.md, comparison.csv, comparison.png.  Any recording made by this package
-works (lock-step, real time, replayed, re-evaluated); a truncated one is read up to its last
-complete chunk, with a warning; ``--reevaluated`` shows the commands ``reevaluate`` added
-instead of the recorded ones.  Exit status: 0 when every file was reported, 1 when a file
-could not be read (the others are still reported), 2 for a usage error.
+works (lock-step, real time, replayed, re-evaluated).  A truncated file or one with a damaged
+chunk is an error naming what could not be read, unless ``--allow-partial`` (then reported from
+what was readable, with a warning saying what was skipped); ``--reevaluated`` shows the commands
+``reevaluate`` added instead of the recorded ones.  Exit status: 0 when every file was reported,
+1 when a file could not be read or was damaged (the others are still reported), 2 for a usage
+error.
 """
 from __future__ import annotations
 
@@ -30,8 +32,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--namespace", default=None, help="namespace of the topics (default: the only one)")
     parser.add_argument("--reevaluated", action="store_true",
                         help="use the commands and estimates reevaluate added (<ns>/reevaluated/...)")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help="report a truncated or damaged recording from what is readable (exit 0)")
     parser.add_argument("--valve-limit", type=float, default=None, metavar="V",
-                        help="valve limit for the saturation count (default: the run metadata's, else 10 V)")
+                        help="valve limit for the saturation count (default: the recorded plant.valve_limit)")
     parser.add_argument("--window-start", type=float, default=None, metavar="S",
                         help="evaluate t >= S (default 20 s, or the second half of a run shorter than 40 s)")
     args = parser.parse_args(argv)
@@ -48,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from circhyd_ros.report.recordings import (_unique_dirs, format_metrics, report_recording,
                                                write_comparison)
+    from circhyd_ros.report.series import PartialRecordingError
 
     paths = list(args.recordings)
     several = len(paths) > 1
@@ -58,12 +63,14 @@ def main(argv: list[str] | None = None) -> int:
         try:
             report = report_recording(path, out, label=label, namespace=args.namespace,
                                       valve_limit_v=args.valve_limit, window_start=args.window_start,
-                                      reevaluated=args.reevaluated)
+                                      reevaluated=args.reevaluated, allow_partial=args.allow_partial)
         except OSError as exc:
             print(f"report: cannot write to {out}: {exc}", file=sys.stderr)
             return 1
         except ValueError as exc:   # RecordingError, PlotError, no samples in the window
             text = str(exc)
+            if isinstance(exc, PartialRecordingError):
+                text += " (--allow-partial reports what was readable)"
             print(f"report: error: {text if str(path) in text else f'{path}: {text}'}", file=sys.stderr)
             failed += 1
             continue

@@ -35,15 +35,17 @@ def has_adaptation(series: Mapping[str, Any]) -> bool:
 
 
 def run_figures(source: str | Path | Mapping[str, Any], output_dir: str | Path, *, namespace: str | None = None,
-                title: str | None = None, reevaluated: bool = False) -> dict[str, Path]:
+                title: str | None = None, reevaluated: bool = False, allow_partial: bool = False) -> dict[str, Path]:
     """Write ``tracking.png`` (Fig. 7) and ``adaptation.png`` (Fig. 8) of one run into ``output_dir``.
 
     ``source`` is a recording (path to an MCAP file) or series named as closed_loop.SERIES.
     ``adaptation.png`` is skipped when the controller diagnostics were not recorded.  Returns
     {"tracking": path, "adaptation": path} for the files written.  Raises RecordingError for an
-    unreadable recording.  ``reevaluated`` draws reevaluate's commands and estimates.
+    unreadable recording (PartialRecordingError for a damaged one, unless ``allow_partial``).
+    ``reevaluated`` draws reevaluate's commands and estimates.
     """
-    series = series_from_recording(source, namespace, reevaluated) if isinstance(source, (str, Path)) else source
+    series = (series_from_recording(source, namespace, reevaluated, allow_partial=allow_partial)
+              if isinstance(source, (str, Path)) else source)
     out = Path(output_dir)
     if title is None:
         title = _title(series)
@@ -152,13 +154,16 @@ def _unique_dirs(paths: Sequence[Path]) -> list[str]:
 
 def report_recording(path: str | Path, output_dir: str | Path, *, label: str | None = None,
                      namespace: str | None = None, valve_limit_v: float | None = None,
-                     window_start: float | None = None, reevaluated: bool = False) -> RecordingReport:
-    """Metrics (metrics.json) and figures of one recording in ``output_dir``."""
+                     window_start: float | None = None, reevaluated: bool = False,
+                     allow_partial: bool = False) -> RecordingReport:
+    """Metrics (metrics.json) and figures of one recording in ``output_dir`` (a damaged one
+    only with ``allow_partial``: metrics.json then lists the damage)."""
     path = Path(path)
-    series = series_from_recording(path, namespace, reevaluated)
+    series = series_from_recording(path, namespace, reevaluated, allow_partial=allow_partial)
     metrics = recording_metrics(series, valve_limit_v, window_start)
     metrics["file"] = str(path)
     metrics["truncated"] = series.truncated
+    metrics["damage"] = list(series.damage)
     metrics["notes"] = list(series.notes)
     metrics["reevaluated"] = reevaluated
     report = RecordingReport(path, label or path.stem, series, metrics)
@@ -185,8 +190,8 @@ def write_comparison(reports: Sequence[RecordingReport], output_dir: str | Path)
 
 def report_recordings(paths: Sequence[str | Path], output_dir: str | Path, *, labels: Sequence[str] | None = None,
                       namespace: str | None = None, valve_limit_v: float | None = None,
-                      window_start: float | None = None,
-                      reevaluated: bool = False) -> tuple[list[RecordingReport], dict[str, Path]]:
+                      window_start: float | None = None, reevaluated: bool = False,
+                      allow_partial: bool = False) -> tuple[list[RecordingReport], dict[str, Path]]:
     """Report every recording (one: into ``output_dir``; several: into ``output_dir/<stem>/`` and a
     comparison in ``output_dir``).  Raises RecordingError at the first unusable file."""
     paths = [Path(p) for p in paths]
@@ -195,7 +200,8 @@ def report_recordings(paths: Sequence[str | Path], output_dir: str | Path, *, la
     out = Path(output_dir)
     dirs = [out] if len(paths) == 1 else [out / d for d in _unique_dirs(paths)]
     reports = [report_recording(p, d, label=None if labels is None else labels[i], namespace=namespace,
-                                valve_limit_v=valve_limit_v, window_start=window_start, reevaluated=reevaluated)
+                                valve_limit_v=valve_limit_v, window_start=window_start, reevaluated=reevaluated,
+                                allow_partial=allow_partial)
                for i, (p, d) in enumerate(zip(paths, dirs))]
     extra = write_comparison(reports, out) if len(reports) > 1 else {}
     return reports, extra

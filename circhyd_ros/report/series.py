@@ -1,54 +1,30 @@
-"""Time series of a run from its recording (an MCAP file as rosbag2 writes it), without rclpy.
+"""Time series of a run from its recording (rosbag2-layout MCAP), without rclpy.
 
-:func:`series_from_recording` reads the circhyd_ros topics of one recording (lock-step, real time,
-replayed or re-evaluated: anything this package records) and returns the series names of
-:data:`circhyd_ros.core.closed_loop.SERIES` where the recording holds them, every series aligned
-on the **sample stamp** (header stamp of the JointState topics, the ``stamp_sec``/``stamp_nanosec``
-elements of the labelled Float64MultiArray topics), so that a recording and a pure-core
-:class:`~circhyd_ros.core.closed_loop.SimulationResult` plot and evaluate alike.
-
-=========================  ============================================================
-topic (after a namespace)  series
-=========================  ============================================================
-measured_joint_states      measured_angle (position)
-joint_states               x1, x2, x3 (position, velocity, effort = acceleration)
-reference                  reference, reference_velocity, reference_acceleration
-controller/diagnostics     command, unsaturated, error, sliding_surface,
-                           sliding_surface_rate, phi_hat_1..3, proportional_gain,
-                           equivalent, approaching (and the reference if the topic
-                           ``reference`` is absent)
-plant/ground_truth         angle, velocity, acceleration, pressure_1, pressure_2,
-                           load_torque, spool_position, applied_command (and
-                           measured_angle if measured_joint_states is absent)
-valve_command              command, only without diagnostics: std_msgs/Float64 has no
-                           stamp, so each command goes to the latest sample whose
-                           measurement was logged at or before it
-reevaluated/controller/    with ``reevaluated=True``: in place of the recorded
-diagnostics, .../valve_com controller/diagnostics and valve_command (what ``reevaluate``
-mand                       adds to a recording)
-=========================  ============================================================
-
-A sample a topic lacks (a real-time run that lost a message, a recorder that joined late) is
-NaN in that topic's series; ``Recording.present[topic]`` says which samples each topic had.
-Messages are decoded with ``mcap_ros2.decoder.DecoderFactory`` from the schemas in the file.
-
-Unusable files raise :class:`RecordingError` (a ValueError) naming the file.  A truncated file
-(a recorder killed mid-write) is read up to its last complete chunk; ``Recording.truncated``
-is then True and ``Recording.notes`` says so.
+:func:`series_from_recording` reads a recording in one pass through :class:`~circhyd_ros.bag.BagReader`
+and returns the series of :data:`circhyd_ros.core.closed_loop.SERIES` it holds, aligned on the
+sample stamp (header stamp of the JointState topics, ``stamp_sec``/``stamp_nanosec`` of the
+labelled Float64MultiArray topics) and kept as float64 arrays: measured_joint_states ->
+measured_angle; joint_states -> x1..x3; reference; controller/diagnostics -> command and the
+control terms; plant/ground_truth -> the true state; valve_command (no stamp) -> command by log
+time when there are no diagnostics; ``reevaluated/...`` with ``reevaluated=True``.  A sample a
+topic lacks is NaN (``Recording.present``).  A damaged file raises :class:`PartialRecordingError`
+unless ``allow_partial``; other unusable files :class:`RecordingError`, naming the file.
 """
 from __future__ import annotations
 
 import math
-import struct
-from bisect import bisect_right
-from dataclasses import dataclass
+from array import array
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..bag.decode import (FixedLayout, UndecodableChannel, array_labels, float64_layout, joint_state_layout,
+                          labelled_array_layout, message_decoder)
+from ..bag.reader import BagNotFoundError, BagReader, BagReadError, ChannelInfo, ReadReport
+from ..core.params import PlantParameters
 from ..topics import (CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, GROUND_TRUTH, GROUND_TRUTH_FIELDS,
-                      JOINT_STATES, MEASURED_JOINT_STATES, REFERENCE, VALVE_COMMAND)
+                      JOINT_STATES, MEASURED_JOINT_STATES, REFERENCE, VALVE_COMMAND, normalize_namespace)
 from ..topics import LOOP_TOPICS as TOPICS
 
 #: Sub-namespace of the commands and diagnostics that ``reevaluate`` adds to a recording.
@@ -60,13 +36,19 @@ _DIAGNOSTIC_SERIES = ("command", "unsaturated", "error", "sliding_surface", "sli
 #: Stamps below this many nanoseconds (about 11.6 days) are simulated time counted from 0 (lock-step)
 #: and kept as they are; larger ones are wall-clock time, counted from the first sample.
 SIM_TIME_LIMIT_NS = 10 ** 15
-#: Run-metadata keys looked up for the valve limit (V), in this order.
-VALVE_LIMIT_KEYS = ("valve_limit", "plant.valve_limit", "plant_sim.plant.valve_limit")
-DEFAULT_VALVE_LIMIT = 10.0
+#: The run-metadata key of the valve limit (V), as :func:`circhyd_ros.ros.series_recording.run_custom_data`
+#: records it.
+VALVE_LIMIT_KEY = "plant.valve_limit"
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+FLOAT64_TYPE = "std_msgs/msg/Float64"
 
 
 class RecordingError(ValueError):
     """A file that is not a readable recording of circhyd_ros topics; the message names the file."""
+
+
+class PartialRecordingError(RecordingError):
+    """A truncated recording, or one with damaged chunks (the message says where and what)."""
 
 
 class Recording(dict):
@@ -89,8 +71,11 @@ class Recording(dict):
     sources : dict[str, str]
         Series name -> the topic (relative name) it was read from.
     truncated : bool
+        The file ended before its footer.
+    damage : list[str]
+        Per damaged file, what was not read (truncation, skipped chunks); empty for a whole file.
     notes : list[str]
-        Human-readable remarks: truncation, duplicate stamps, fallbacks used.
+        Human-readable remarks: damage, duplicate stamps, fallbacks used.
     """
 
     def __init__(self, *args, **kwargs):
@@ -103,54 +88,184 @@ class Recording(dict):
         self.present: dict[str, np.ndarray] = {}
         self.sources: dict[str, str] = {}
         self.truncated: bool = False
+        self.damage: list[str] = []
         self.notes: list[str] = []
 
     @property
     def valve_limit(self) -> float:
-        """The valve limit from the run metadata, else the package default (10 V)."""
+        """The valve limit recorded in the run metadata, else plant.valve_limit's default."""
         return valve_limit(self)
 
 
-def valve_limit(series: Mapping[str, Any], default: float = DEFAULT_VALVE_LIMIT) -> float:
-    """Valve limit (V) from a :class:`Recording`'s run metadata, else ``default``."""
+def valve_limit(series: Mapping[str, Any]) -> float:
+    """The ``plant.valve_limit`` (V) a :class:`Recording`'s run metadata holds, else the
+    parameter's default (a recording made elsewhere, e.g. by rosbag2)."""
     run = getattr(series, "run", None) or {}
-    for key in VALVE_LIMIT_KEYS:
-        try:
-            value = float(run[key])
-        except (KeyError, TypeError, ValueError):
-            continue
-        if math.isfinite(value) and value > 0.0:
-            return value
-    return default
+    try:
+        value = float(run[VALVE_LIMIT_KEY])
+    except (KeyError, TypeError, ValueError):
+        return PlantParameters().valve_limit
+    return value if math.isfinite(value) and value > 0.0 else PlantParameters().valve_limit
 
 
 # ---------------------------------------------------------------------------------------------
 # Reading records
 
 
-@dataclass
-class _Raw:
-    """Decoded messages of one topic: (sample stamp ns or None, log time ns, values)."""
+class _Topic:
+    """Samples of one topic in arrival order, as numpy blocks: stamps (ns, or -1 for none),
+    log times (ns) and named float64 values; rows are added one at a time or a block at once."""
 
-    stamps: list
-    log_times: list
-    values: list
+    def __init__(self) -> None:
+        self._blocks: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
+        self._names: tuple[str, ...] | None = None
+        self._stamps = array("q")
+        self._log_times = array("q")
+        self._columns: list[array] = []
+
+    def add(self, stamp: int, log_time: int, names: tuple[str, ...], values: Sequence[float]) -> None:
+        if names != self._names:
+            self.flush()
+            self._names = names
+            self._columns = [array("d") for _ in names]
+        self._stamps.append(stamp)
+        self._log_times.append(log_time)
+        for column, value in zip(self._columns, values):
+            column.append(value)
+
+    def add_block(self, stamps: np.ndarray, log_times: np.ndarray, values: dict[str, np.ndarray]) -> None:
+        self.flush()
+        if stamps.size:
+            self._blocks.append((stamps, log_times, values))
+
+    def flush(self) -> None:
+        if self._names is not None and len(self._stamps):
+            self._blocks.append((np.frombuffer(self._stamps, dtype=np.int64),
+                                 np.frombuffer(self._log_times, dtype=np.int64),
+                                 {n: np.frombuffer(c, dtype=np.float64) for n, c in zip(self._names, self._columns)}))
+        self._names, self._stamps, self._log_times, self._columns = None, array("q"), array("q"), []
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """(stamps, log_times, values by name): the blocks joined, NaN where a block lacks a name."""
+        self.flush()
+        blocks = self._blocks
+        stamps = np.concatenate([b[0] for b in blocks]) if blocks else np.empty(0, np.int64)
+        log_times = np.concatenate([b[1] for b in blocks]) if blocks else np.empty(0, np.int64)
+        names = list(dict.fromkeys(n for b in blocks for n in b[2]))
+        values = {n: np.concatenate([b[2].get(n, np.full(b[0].size, np.nan)) for b in blocks]) for n in names}
+        self._blocks = [(stamps, log_times, values)] if blocks else []
+        return stamps, log_times, values
+
+
+_JOINT_STATE_SERIES = {MEASURED_JOINT_STATES: ("measured_angle",), JOINT_STATES: ("x1", "x2", "x3"),
+                       REFERENCE: ("reference", "reference_velocity", "reference_acceleration")}
+
+
+class _Channel:
+    """Decodes one recorded channel of a circhyd_ros topic into its :class:`_Topic`: blocks of
+    messages laid out alike through a :class:`FixedLayout`, any other message one by one."""
+
+    def __init__(self, ch: ChannelInfo, name: str, topic: _Topic, notes: list[str]):
+        self.ch, self.name, self.topic, self.notes = ch, name, topic, notes
+        self.base = _base(name)
+        self.count = 0
+        self.decode_failures = 0
+        self._decoder = None
+        self._undecodable = False
+        self._layouts: dict[int, FixedLayout | None] = {}
+
+    def add_batch(self, log_times: np.ndarray, rows: np.ndarray) -> None:
+        self.count += log_times.size
+        size = rows.shape[1]
+        if size not in self._layouts:
+            self._layouts[size] = self._learn(rows[0])
+        layout = self._layouts[size]
+        if layout is None:
+            slow = range(log_times.size)
+        else:
+            ok = layout.matches(rows)
+            every = bool(ok.all())
+            self._add_fixed(log_times if every else log_times[ok], layout.values(rows if every else rows[ok]))
+            slow = () if every else np.flatnonzero(~ok)
+        for i in slow:
+            self._add_one(rows[i].tobytes(), int(log_times[i]))
+
+    # -- learning a layout, and the block path --------------------------------------------------
+    def _learn(self, row: np.ndarray) -> FixedLayout | None:
+        data = row.tobytes()
+        if self.base in _JOINT_STATE_SERIES:
+            return joint_state_layout(data) if self.ch.type == JOINT_STATE_TYPE else None
+        if self.base == VALVE_COMMAND:
+            return float64_layout(data) if self.ch.type == FLOAT64_TYPE else None
+        msg = self._decoded(data)
+        names = None if msg is None else self._array_names(msg)
+        return None if names is None else labelled_array_layout(data, msg, names)
+
+    def _add_fixed(self, log_times: np.ndarray, values: dict[str, np.ndarray]) -> None:
+        if self.base in _JOINT_STATE_SERIES:
+            stamps = values["sec"].astype(np.int64) * 1_000_000_000 + values["nanosec"].astype(np.int64)
+            nan = np.full(log_times.size, np.nan)
+            columns = {series: values.get(array, nan) for series, array in
+                       zip(_JOINT_STATE_SERIES[self.base], ("position", "velocity", "effort"))}
+            self.topic.add_block(stamps, log_times, columns)
+        elif self.base == VALVE_COMMAND:
+            self.topic.add_block(np.full(log_times.size, -1, dtype=np.int64), log_times,
+                                 {"command": values["data"]})
+        else:
+            self._add_array_rows(values, log_times)
+
+    def _add_array_rows(self, values: dict[str, np.ndarray], log_times: np.ndarray) -> None:
+        """Rows of a labelled array: the sample stamp from stamp_sec, stamp_nanosec (rows without
+        a finite one are left out)."""
+        values = dict(values)
+        sec, nanosec = values.pop("stamp_sec", None), values.pop("stamp_nanosec", None)
+        if sec is None or nanosec is None:
+            return
+        ok = np.isfinite(sec) & np.isfinite(nanosec) & (np.abs(sec) < 2.0 ** 33) & (np.abs(nanosec) < 2.0 ** 40)
+        stamps = np.round(sec[ok]).astype(np.int64) * 1_000_000_000 + np.round(nanosec[ok]).astype(np.int64)
+        self.topic.add_block(stamps, log_times[ok], {n: v[ok] for n, v in values.items()})
+
+    # -- one message at a time: the generic decoder ----------------------------------------------
+    def _decoded(self, data: bytes):
+        if self._undecodable:
+            return None
+        if self._decoder is None:
+            try:
+                self._decoder = message_decoder(self.ch)
+            except UndecodableChannel as exc:
+                self._undecodable = True
+                self.notes.append(f"{exc}; skipped")
+                return None
+        try:
+            return self._decoder(data)
+        except Exception:  # noqa: BLE001 - one bad message must not end the report
+            self.decode_failures += 1
+            return None
+
+    def _array_names(self, msg) -> list[str] | None:
+        names = array_labels(msg) or list(DIAGNOSTIC_FIELDS if self.base == CONTROLLER_DIAGNOSTICS
+                                          else GROUND_TRUTH_FIELDS)
+        return names if len(names) == len(msg.data) else None
+
+    def _add_one(self, data: bytes, log_time: int) -> None:
+        msg = self._decoded(data)
+        if msg is None:
+            return
+        if self.base in _JOINT_STATE_SERIES:
+            series = _JOINT_STATE_SERIES[self.base]
+            self.topic.add(_stamp_ns(msg.header.stamp), log_time, series,
+                           [_first(a) for a in (msg.position, msg.velocity, msg.effort)[:len(series)]])
+        elif self.base == VALVE_COMMAND:
+            self.topic.add(-1, log_time, ("command",), (float(msg.data),))
+        else:
+            names = self._array_names(msg)
+            if names is not None:
+                self._add_array_rows({n: np.asarray([float(v)]) for n, v in zip(names, msg.data)},
+                                     np.asarray([log_time], dtype=np.int64))
 
 
 def _stamp_ns(header_stamp) -> int:
     return int(header_stamp.sec) * 1_000_000_000 + int(header_stamp.nanosec)
-
-
-def _labels(msg) -> list[str] | None:
-    dims = list(getattr(msg.layout, "dim", []) or [])
-    n = len(msg.data)
-    if len(dims) == 1 and dims[0].label:
-        names = [s.strip() for s in dims[0].label.split(",")]
-        if len(names) == n:
-            return names
-    if dims and len(dims) == n and all(d.label for d in dims):
-        return [d.label.strip() for d in dims]
-    return None
 
 
 def _first(seq, default=math.nan) -> float:
@@ -228,185 +343,58 @@ def _mcap_files(path: Path) -> list[Path]:
     return [path]
 
 
-def _read_file(path: Path, raw: dict[tuple[str, str], _Raw], metadata: dict, counts: dict,
-               notes: list[str]) -> bool:
-    """Decode the circhyd_ros topics of one MCAP file into ``raw``; True if it was truncated."""
-    from mcap.exceptions import InvalidMagic
-    from mcap.records import Channel, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
-    from mcap_ros2.decoder import DecoderFactory
-
+def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recording") -> ReadReport:
+    """Decode the circhyd_ros topics of one MCAP file into ``topics``, in one pass; its read report."""
     try:
-        size = path.stat().st_size
-    except FileNotFoundError:
+        reader = BagReader(path, scan=False)
+    except BagNotFoundError:
         raise RecordingError(f"{path}: no such file") from None
+    except BagReadError as exc:
+        text = str(exc)
+        raise RecordingError(text if text.startswith(f"{path}: ") else f"{path}: {text}") from None
+    channels: dict[int, _Channel | None] = {}
+    counts = rec.message_counts
+    try:
+        for ch, log_times, rows in reader.batches():
+            handler = channels.get(ch.id, False)
+            if handler is False:
+                where = _split_topic(ch.topic)
+                handler = channels[ch.id] = None if where is None else _Channel(
+                    ch, where[1], topics.setdefault(where, _Topic()), rec.notes)
+            if handler is None:
+                counts[ch.topic] = counts.get(ch.topic, 0) + log_times.size
+            else:
+                handler.add_batch(log_times, rows)
     except OSError as exc:
         raise RecordingError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-    if size == 0:
-        raise RecordingError(f"{path}: empty file, not an MCAP recording")
-    factory = DecoderFactory()
-    schemas: dict[int, Any] = {}
-    channels: dict[int, Any] = {}
-    decoders: dict[int, Any] = {}
-    fast_paths: dict[int, _FastPath] = {}
-    undecodable: set[str] = set()
-    footer = False
-    messages = 0
-    try:
-        stream = open(path, "rb")
-    except OSError as exc:
-        raise RecordingError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-    with stream:
-        try:
-            # a record length beyond the file is corruption, not a reason to allocate gigabytes
-            for record in StreamReader(stream, record_size_limit=size + 16).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Footer):
-                    footer = True
-                elif isinstance(record, Message):
-                    messages += 1
-                    channel = channels.get(record.channel_id)
-                    if channel is None:
-                        continue
-                    counts[channel.topic] = counts.get(channel.topic, 0) + 1
-                    where = _split_topic(channel.topic)
-                    if where is None:
-                        continue
-                    decoder = decoders.get(channel.id)
-                    if decoder is None:
-                        if channel.topic in undecodable:
-                            continue
-                        try:
-                            decoder = factory.decoder_for(channel.message_encoding, schemas.get(channel.schema_id))
-                        except Exception:  # noqa: BLE001 - a schema the decoder cannot parse
-                            decoder = None
-                        if decoder is None:
-                            undecodable.add(channel.topic)
-                            notes.append(f"{channel.topic}: no ros2msg/cdr schema to decode it, skipped")
-                            continue
-                        decoders[channel.id] = decoder
-                    data = record.data
-                    fast = fast_paths.get(channel.id)
-                    if fast is not None and len(data) == fast.size and data[:fast.cut] == fast.prefix:
-                        _append(raw, where, _array_sample(fast.names, struct.unpack_from(fast.fmt, data, fast.cut)),
-                                record.log_time)
-                        continue
-                    try:
-                        msg = decoder(data)
-                    except Exception as exc:  # noqa: BLE001 - one bad message must not end the report
-                        notes.append(f"{channel.topic}: a message could not be decoded ({exc})")
-                        continue
-                    base = _base(where[1])
-                    sample = _sample(base, msg)
-                    _append(raw, where, sample, record.log_time)
-                    if sample is not None and base in (CONTROLLER_DIAGNOSTICS, GROUND_TRUTH):
-                        learned = _FastPath.learn(data, msg, base)
-                        if learned is not None:
-                            fast_paths[channel.id] = learned
-        except InvalidMagic:
-            if messages == 0 and not channels:
-                raise RecordingError(f"{path}: not an MCAP file (bad magic bytes)") from None
-            notes.append(f"{path}: bad magic at the end: the file is truncated or corrupt")
-            return True
-        except Exception as exc:  # noqa: BLE001 - McapError, struct.error, zstd/lz4 errors, ...
-            if not schemas and not channels and messages == 0:
-                why = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-                raise RecordingError(f"{path}: not a readable MCAP file, or truncated before its first "
-                                     f"record ({why})") from None
-            notes.append(f"{path}: truncated or corrupt after {messages} messages "
-                         f"({type(exc).__name__}); using what was readable")
-            return True
-    if not footer:
-        notes.append(f"{path}: no footer: truncated; using what was readable")
-        return True
-    return False
-
-
-def _sample(name: str, msg) -> tuple[int | None, dict[str, float]] | None:
-    """(sample stamp in ns, values) of one decoded message of topic ``name``; None if unusable."""
-    if name in (MEASURED_JOINT_STATES, JOINT_STATES, REFERENCE):
-        stamp = _stamp_ns(msg.header.stamp)
-        if name == MEASURED_JOINT_STATES:
-            return stamp, {"measured_angle": _first(msg.position)}
-        if name == JOINT_STATES:
-            return stamp, {"x1": _first(msg.position), "x2": _first(msg.velocity), "x3": _first(msg.effort)}
-        return stamp, {"reference": _first(msg.position), "reference_velocity": _first(msg.velocity),
-                       "reference_acceleration": _first(msg.effort)}
-    if name in (CONTROLLER_DIAGNOSTICS, GROUND_TRUTH):
-        names = _labels(msg) or list(DIAGNOSTIC_FIELDS if name == CONTROLLER_DIAGNOSTICS else GROUND_TRUTH_FIELDS)
-        if len(names) != len(msg.data):
-            return None
-        return _array_sample(names, msg.data)
-    if name == VALVE_COMMAND:
-        return None, {"command": float(msg.data)}
-    return None  # pragma: no cover - _split_topic returns only the names above
-
-
-def _array_sample(names, data) -> tuple[int, dict[str, float]] | None:
-    values = dict(zip(names, (float(v) for v in data)))
-    try:
-        sec, nanosec = values.pop("stamp_sec"), values.pop("stamp_nanosec")
-        return int(round(sec)) * 1_000_000_000 + int(round(nanosec)), values
-    except (KeyError, ValueError, OverflowError):   # no stamp, or a NaN one
-        return None
-
-
-def _append(raw: dict, where: tuple[str, str], sample, log_time: int) -> None:
-    if sample is None:
-        return
-    entry = raw.setdefault(where, _Raw([], [], []))
-    entry.stamps.append(sample[0])
-    entry.log_times.append(int(log_time))
-    entry.values.append(sample[1])
-
-
-@dataclass(frozen=True)
-class _FastPath:
-    """Float64MultiArray messages whose CDR bytes up to the data equal a decoded one's.
-
-    The data sequence is the message's last field, so a message of the same size whose bytes
-    before the last 8 n match (same layout, labels and element count) holds its n doubles
-    there; they are unpacked without the generic decoder.
-    """
-
-    size: int
-    cut: int
-    prefix: bytes
-    fmt: str
-    names: tuple[str, ...]
-
-    @staticmethod
-    def learn(data: bytes, msg, name: str) -> "_FastPath | None":
-        n = len(msg.data)
-        names = _labels(msg) or list(DIAGNOSTIC_FIELDS if name == CONTROLLER_DIAGNOSTICS else GROUND_TRUTH_FIELDS)
-        cut = len(data) - 8 * n
-        if n == 0 or len(names) != n or cut < 4 or data[:2] != b"\x00\x01":   # little-endian CDR only
-            return None
-        fmt = f"<{n}d"
-        if data[cut:] != struct.pack(fmt, *msg.data):
-            return None
-        return _FastPath(len(data), cut, bytes(data[:cut]), fmt, tuple(names))
+    for handler in channels.values():
+        if handler is not None:
+            counts[handler.ch.topic] = counts.get(handler.ch.topic, 0) + handler.count
+            if handler.decode_failures:
+                rec.notes.append(f"{handler.ch.topic}: {handler.decode_failures} message(s) could not be "
+                                 "decoded, left out")
+    for name, record in reader.metadata().items():
+        rec.metadata[name] = record
+    return reader.report
 
 
 # ---------------------------------------------------------------------------------------------
 # Alignment
 
 
-def _choose_namespace(path: Path, raw: dict, namespace: str | None) -> str:
-    found = sorted({ns for ns, _ in raw})
+def _choose_namespace(path: Path, topics: dict, namespace: str | None) -> str:
+    found = sorted({ns for ns, _ in topics})
     if namespace is not None:
-        want = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        try:
+            want = normalize_namespace(namespace)
+        except ValueError as exc:
+            raise RecordingError(f"{path}: {exc}") from None
         if want not in found:
             shown = ", ".join(repr(n or "/") for n in found) or "none"
             raise RecordingError(f"{path}: no circhyd_ros topics under namespace {want or '/'!r} "
                                  f"(namespaces with circhyd_ros topics: {shown})")
         return want
-    stamped = sorted({ns for ns, name in raw if _base(name) != VALVE_COMMAND})
+    stamped = sorted({ns for ns, name in topics if _base(name) != VALVE_COMMAND})
     if len(stamped) > 1:
         raise RecordingError(f"{path}: circhyd_ros topics under several namespaces "
                              f"({', '.join(n or '/' for n in stamped)}); choose one with namespace=")
@@ -415,8 +403,44 @@ def _choose_namespace(path: Path, raw: dict, namespace: str | None) -> str:
     return found[0]
 
 
-def _align(raw: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
-    entries = {name: raw[(n, name)] for (n, name) in raw if n == ns}
+def _file_on_grid(name: str, stamps: np.ndarray, values: dict[str, np.ndarray], grid: np.ndarray,
+                  rec: Recording) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A topic's values on the sample grid (NaN where it has no sample) and which samples it had.
+
+    A message repeating a sample stamp with the same values (a lock-step start re-sends sample 0
+    until the loop answers it) is counted once; with other values, the last one is used."""
+    n = grid.size
+    index = np.searchsorted(grid, stamps)
+    present = np.zeros(n, dtype=bool)
+    present[index] = True
+    order = np.argsort(index, kind="stable")
+    repeats = np.flatnonzero(index[order][1:] == index[order][:-1])
+    copies = duplicates = 0
+    if repeats.size:
+        names = list(values)
+        for j in repeats:
+            a, b = order[j], order[j + 1]
+            if all(_same(values[k][a], values[k][b]) for k in names):
+                copies += 1
+            else:
+                duplicates += 1
+    if copies:
+        rec.notes.append(f"{name}: {copies} identical copies of a sample (a lock-step start re-sends "
+                         "sample 0 until the loop answers it), counted once")
+    if duplicates:
+        rec.notes.append(f"{name}: {duplicates} messages repeat a sample stamp; the last one is used")
+    last = order[np.r_[np.flatnonzero(index[order][1:] != index[order][:-1]), order.size - 1]] if order.size \
+        else order
+    columns = {}
+    for key, v in values.items():
+        col = np.full(n, np.nan)
+        col[index[last]] = v[last]
+        columns[key] = col
+    return present, columns
+
+
+def _align(topics: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
+    entries = {name: topics[(n, name)].arrays() for (n, name) in topics if n == ns}
     diagnostics, command = CONTROLLER_DIAGNOSTICS, VALVE_COMMAND
     if reevaluated:
         diagnostics, command = f"{REEVALUATED}/{CONTROLLER_DIAGNOSTICS}", f"{REEVALUATED}/{VALVE_COMMAND}"
@@ -426,42 +450,18 @@ def _align(raw: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
     elif any(name.startswith(REEVALUATED + "/") for name in entries):
         rec.notes.append("the recording also holds re-evaluated commands (reevaluated/...): shown are the "
                          "recorded ones; ask for reevaluated=True (report --reevaluated) for the others")
-    stamped = [name for name in entries if _base(name) != VALVE_COMMAND]
+    stamped = [name for name in entries if _base(name) != VALVE_COMMAND and entries[name][0].size]
     if not stamped:
         raise RecordingError(f"{rec.path}: no stamped circhyd_ros topic (measured_joint_states, joint_states, "
                              f"reference, controller/diagnostics, plant/ground_truth) to align samples on")
-    grid = np.unique(np.fromiter((s for name in stamped for s in entries[name].stamps), dtype=np.int64))
-    index = {int(s): i for i, s in enumerate(grid)}
-    n = grid.size
-    out: dict[str, np.ndarray] = {}
+    grid = np.unique(np.concatenate([entries[name][0] for name in stamped]))
+    out: dict[tuple[str, str], np.ndarray] = {}
     for name in stamped:
-        e = entries[name]
-        present = np.zeros(n, dtype=bool)
-        columns: dict[str, np.ndarray] = {}
-        duplicates = copies = 0
-        for stamp, values in zip(e.stamps, e.values):
-            i = index[stamp]
-            if present[i]:
-                if all(key in columns and _same(columns[key][i], v) for key, v in values.items()):
-                    copies += 1        # a re-send (a lock-step start re-sends sample 0): nothing new
-                    continue
-                duplicates += 1
-            present[i] = True
-            for key, v in values.items():
-                col = columns.get(key)
-                if col is None:
-                    col = columns[key] = np.full(n, np.nan)
-                col[i] = v
-        if copies:
-            rec.notes.append(f"{name}: {copies} identical copies of a sample (a lock-step start re-sends "
-                             "sample 0 until the loop answers it), counted once")
-        if duplicates:
-            rec.notes.append(f"{name}: {duplicates} messages repeat a sample stamp; the last one is used")
-        rec.present[name] = present
+        stamps, _, values = entries[name]
+        rec.present[name], columns = _file_on_grid(name, stamps, values, grid, rec)
         for key, col in columns.items():
-            out.setdefault((name, key), col)  # type: ignore[arg-type]
-    first = grid[0]
-    origin = _origin(rec.run, int(first))
+            out.setdefault((name, key), col)
+    origin = _origin(rec.run, int(grid[0]))
     rec["time"] = (grid - origin).astype(float) * 1e-9
     rec["stamp_ns"] = grid
 
@@ -487,7 +487,7 @@ def _align(raw: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
     for key in _DIAGNOSTIC_SERIES:
         take(diagnostics, key)
     if "command" not in rec and command in entries:
-        rec["command"] = _commands_by_log_time(entries, command, grid, index)
+        rec["command"] = _commands_by_log_time(entries, command, grid)
         rec.present[command] = ~np.isnan(rec["command"])
         rec.sources["command"] = command
         rec.notes.append(f"command from {command}, matched to samples by log time (no {diagnostics})")
@@ -507,30 +507,34 @@ def _same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
-def _commands_by_log_time(entries: dict, topic: str, grid: np.ndarray, index: dict) -> np.ndarray:
+def _commands_by_log_time(entries: dict, topic: str, grid: np.ndarray) -> np.ndarray:
     """Each valve_command to the latest sample whose measurement was logged at or before it."""
-    anchor = None
-    for name in (MEASURED_JOINT_STATES, GROUND_TRUTH, JOINT_STATES, REFERENCE, CONTROLLER_DIAGNOSTICS):
-        if name in entries and entries[name].log_times:
-            anchor = entries[name]
-            break
     command = np.full(grid.size, np.nan)
+    anchor = next((entries[name] for name in (MEASURED_JOINT_STATES, GROUND_TRUTH, JOINT_STATES, REFERENCE,
+                                              CONTROLLER_DIAGNOSTICS) if name in entries and entries[name][1].size),
+                  None)
     if anchor is None:
         return command
-    pairs = sorted(zip(anchor.log_times, anchor.stamps))
-    logs = [p[0] for p in pairs]
-    for log_time, values in sorted(zip(entries[topic].log_times, entries[topic].values),
-                                   key=lambda p: p[0]):
-        j = bisect_right(logs, log_time) - 1
-        if j >= 0:
-            command[index[pairs[j][1]]] = values["command"]
+    stamps, logs = anchor[0], anchor[1]
+    by_log = np.lexsort((stamps, logs))                  # sorted by log time, then stamp
+    logs, stamps = logs[by_log], stamps[by_log]
+    _, cmd_logs, cmd_values = entries[topic]
+    order = np.argsort(cmd_logs, kind="stable")
+    j = np.searchsorted(logs, cmd_logs[order], side="right") - 1
+    keep = j >= 0
+    targets = np.searchsorted(grid, stamps[j[keep]])
+    values = cmd_values["command"][order][keep]
+    _, first_from_end = np.unique(targets[::-1], return_index=True)
+    last = targets.size - 1 - first_from_end                 # a sample's latest command wins
+    command[targets[last]] = values[last]
     return command
 
 
 # ---------------------------------------------------------------------------------------------
 
 
-def series_from_recording(path: str | Path, namespace: str | None = None, reevaluated: bool = False) -> Recording:
+def series_from_recording(path: str | Path, namespace: str | None = None, reevaluated: bool = False, *,
+                          allow_partial: bool = False) -> Recording:
     """The series of a recording, named as :data:`~circhyd_ros.core.closed_loop.SERIES`.
 
     Parameters
@@ -545,6 +549,9 @@ def series_from_recording(path: str | Path, namespace: str | None = None, reeval
         ``<ns>/reevaluated/controller/diagnostics`` (and ``.../valve_command``) instead of the
         recorded ones.  The plant did not respond to them (open loop): the angle stays the
         recorded one.
+    allow_partial : bool
+        Use what is readable of a truncated file or one with damaged chunks (``truncated``
+        and ``damage`` then say what was left out) instead of raising :class:`PartialRecordingError`.
 
     Returns
     -------
@@ -557,23 +564,30 @@ def series_from_recording(path: str | Path, namespace: str | None = None, reeval
     ------
     RecordingError
         For a missing, empty, non-MCAP or unreadable file, one without circhyd_ros topics, or
-        with them under several namespaces and no ``namespace`` given.
+        with them under several namespaces and no ``namespace`` given;
+        :class:`PartialRecordingError` for a damaged one without ``allow_partial``.
     """
     path = Path(path)
     if not path.exists():
         raise RecordingError(f"{path}: no such file")
     rec = Recording()
     rec.path = path
-    raw: dict[tuple[str, str], _Raw] = {}
+    topics: dict[tuple[str, str], _Topic] = {}
     for file in _mcap_files(path):
-        rec.truncated |= _read_file(file, raw, rec.metadata, rec.message_counts, rec.notes)
+        report = _read_file(file, topics, rec)
+        if not report.ok:
+            rec.truncated |= not report.complete
+            rec.damage.append(f"{file}: {report.damage()}")
+    if rec.damage and not allow_partial:
+        raise PartialRecordingError("; ".join(rec.damage))
+    rec.notes[:0] = [f"{line}; using what was readable" for line in rec.damage]
     rec.run = _run_metadata(rec.metadata)
-    if not raw:
-        topics = ", ".join(sorted(rec.message_counts)) or "no messages at all"
-        state = " (truncated)" if rec.truncated else ""
-        raise RecordingError(f"{path}: no circhyd_ros topics in the recording{state}; it holds {topics}")
-    rec.namespace = _choose_namespace(path, raw, namespace)
-    _align(raw, rec.namespace, rec, reevaluated)
+    if not any(t.arrays()[0].size for t in topics.values()):
+        held = ", ".join(sorted(rec.message_counts)) or "no messages at all"
+        state = " (damaged: see above)" if rec.damage else ""
+        raise RecordingError(f"{path}: no circhyd_ros topics in the recording{state}; it holds {held}")
+    rec.namespace = _choose_namespace(path, topics, namespace)
+    _align(topics, rec.namespace, rec, reevaluated)
     return rec
 
 

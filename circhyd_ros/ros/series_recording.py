@@ -22,7 +22,7 @@ from .recorder_node import RUN_FILE  # noqa: F401  (re-exported for run_experime
 def run_custom_data(config: ExperimentConfig, engine: str) -> dict[str, str]:
     """What identifies a run, for the recording's rosbag2 ``custom_data`` (read by ``report``)."""
     return {"controller": config.law, "payload_kg": repr(config.plant.payload_mass_kg),
-            "valve_limit": repr(config.plant.valve_limit), "duration_s": repr(config.duration),
+            "plant.valve_limit": repr(config.plant.valve_limit), "duration_s": repr(config.duration),
             "sample_period": repr(config.timing.sample_period), "engine": engine}
 
 

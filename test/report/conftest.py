@@ -172,5 +172,5 @@ def short():
 @pytest.fixture(scope="session")
 def analytic_file(tmp_path_factory, analytic):
     path = tmp_path_factory.mktemp("recordings") / "analytic.mcap"
-    return write_recording(path, analytic, metadata={"circhyd_ros": {"law": "afsmc", "valve_limit": "10.0",
+    return write_recording(path, analytic, metadata={"circhyd_ros": {"law": "afsmc", "plant.valve_limit": "10.0",
                                                                      "payload_kg": "0.0"}})

@@ -51,7 +51,7 @@ def write(tmp_path, name, content):
 @pytest.mark.parametrize("name, content, message", [
     ("garbage.mcap", bytes(range(256)) * 8, "not an MCAP file"),
     ("empty.mcap", b"", "empty file"),
-    ("header_only.mcap", b"\x89MCAP0\r\n\x01", "truncated before its first record"),
+    ("header_only.mcap", b"\x89MCAP0\r\n\x01", "truncated: reading stopped at byte 8 of 9"),
 ])
 def test_report_refuses_bad_files(tmp_path, capsys, name, content, message):
     path = write(tmp_path, name, content)
@@ -64,7 +64,7 @@ def test_report_refuses_bad_files(tmp_path, capsys, name, content, message):
 def test_report_reads_a_truncated_file_with_a_warning(analytic_file, tmp_path, capsys):
     data = analytic_file.read_bytes()
     path = write(tmp_path, "cut.mcap", data[: int(len(data) * 0.7)])
-    assert report.main([str(path), "--output", str(tmp_path / "out")]) == 0
+    assert report.main([str(path), "--output", str(tmp_path / "out"), "--allow-partial"]) == 0
     err = capsys.readouterr().err
     assert "report: warning:" in err and "truncated" in err and "cut.mcap" in err
     assert json.loads((tmp_path / "out" / "metrics.json").read_text())["truncated"] is True

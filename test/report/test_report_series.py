@@ -4,7 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from circhyd_ros.report.series import RecordingError, recording_metrics, series_from_recording
+from circhyd_ros.core.params import PlantParameters
+from circhyd_ros.report.series import (PartialRecordingError, RecordingError, recording_metrics,
+                                       series_from_recording)
 
 DEG = 180.0 / math.pi
 # analytic_series(): e = offset + wobble sin(2 pi t) (4 w = 2 pi), u = 2 sin(pi t / 2); window t >= 2 s of 4 s
@@ -137,9 +139,9 @@ def test_unlabelled_layouts_are_read_positionally(short, make_recording):
 
 
 def test_run_metadata_valve_limit(short, make_recording):
-    path = make_recording("meta.mcap", short, metadata={"circhyd_ros": {"valve_limit": "1.5", "law": "pid"}})
+    path = make_recording("meta.mcap", short, metadata={"circhyd_ros": {"plant.valve_limit": "1.5", "law": "pid"}})
     rec = series_from_recording(path)
-    assert rec.run == {"valve_limit": 1.5, "law": "pid"} and rec.valve_limit == 1.5
+    assert rec.run == {"plant.valve_limit": 1.5, "law": "pid"} and rec.valve_limit == 1.5
     u = short["command"][short["time"] >= 0.5]
     assert recording_metrics(rec)["saturation_fraction"] == pytest.approx(np.mean(np.abs(u) >= 1.5))
 
@@ -151,12 +153,21 @@ def test_bag_directory(analytic_file, tmp_path):
     assert len(series_from_recording(bag)["time"]) == 4000
 
 
-def test_truncated_file_uses_what_is_readable(analytic_file, tmp_path):
+def test_only_the_recorded_plant_valve_limit_counts(short, make_recording):
+    """Other spellings are not read: without plant.valve_limit the parameter's default holds."""
+    path = make_recording("other.mcap", short, metadata={"circhyd_ros": {"valve_limit": "1.5"}})
+    assert series_from_recording(path).valve_limit == PlantParameters().valve_limit
+
+
+def test_truncated_file_is_refused_unless_partial_allowed(analytic_file, tmp_path):
     data = analytic_file.read_bytes()
     path = tmp_path / "cut.mcap"
     path.write_bytes(data[: len(data) // 2])
-    rec = series_from_recording(path)
-    assert rec.truncated
+    with pytest.raises(PartialRecordingError, match=rf"cut\.mcap: truncated: reading stopped at byte \d+ of "
+                                                    rf"{len(data) // 2}"):
+        series_from_recording(path)
+    rec = series_from_recording(path, allow_partial=True)
+    assert rec.truncated and rec.damage
     assert any("truncated" in note and "cut.mcap" in note for note in rec.notes)
     assert 0 < len(rec["time"]) < 4000
     np.testing.assert_allclose(rec["reference"], np.asarray(series_from_recording(analytic_file)["reference"])
@@ -166,8 +177,9 @@ def test_truncated_file_uses_what_is_readable(analytic_file, tmp_path):
 @pytest.mark.parametrize("content, message", [
     (b"", "empty file"),
     (b"\x00garbage" * 100, "not an MCAP file"),
-    (b"\x89MCAP0\r\n", "truncated before its first record"),     # magic only
-    (b"\x89MCAP0\r\n\x01\xff\xff\xff\xff\xff\xff\xff\x7f", "not a readable MCAP file"),
+    (b"\x89MCAP0\r\n", "truncated: reading stopped at byte 8 of 8"),     # magic only
+    (b"\x89MCAP0\r\n\x01\xff\xff\xff\xff\xff\xff\xff\x7f", "truncated: reading stopped at byte 8 of 17"),
+    (b"\x89MCAP0", "truncated"),
 ])
 def test_unusable_files(tmp_path, content, message):
     path = tmp_path / "bad.mcap"
