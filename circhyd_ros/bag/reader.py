@@ -54,6 +54,14 @@ class BagFormatError(BagReadError):
     """The file is not an MCAP file."""
 
 
+class BagDamagedError(BagReadError):
+    """A truncated recording, or one with damaged chunks, where the whole file was asked for."""
+
+    def __init__(self, report: "ReadReport", hint: str = ""):
+        super().__init__(f"{report.path}: {report.damage()}" + (f" ({hint})" if hint else ""))
+        self.report = report
+
+
 @dataclass
 class ChannelInfo:
     """A channel with its schema and the rosbag2 metadata decoded."""
@@ -141,6 +149,13 @@ class ReadReport:
         if self.ok:
             return f"{self.path}: complete, {self.messages} messages"
         return f"{self.path}: {self.damage()}; {self.messages} messages were readable"
+
+
+def _record_name(opcode: int) -> str:
+    try:
+        return f"{Opcode(opcode).name.lower().replace('_', ' ')} record"
+    except ValueError:
+        return f"record of unknown opcode 0x{opcode:02x}"
 
 
 #: A raw message as :meth:`BagReader.raw_messages` yields it: channel, log_time, publish_time,
@@ -419,8 +434,7 @@ class BagReader:
                 opcode, length = struct.unpack_from("<BQ", head, 0)
                 if offset + 9 + length > size:
                     report.stopped_at = offset
-                    report.reason = (f"a record (opcode 0x{opcode:02x}) of {length} bytes runs past the end of "
-                                     "the file")
+                    report.reason = f"a {_record_name(opcode)} of {length} bytes runs past the end of the file"
                     return
                 body = f.read(length)
                 try:
@@ -462,6 +476,6 @@ class BagReader:
                 except (McapError, struct.error, UnicodeDecodeError, ValueError, EOFError, OverflowError,
                         MemoryError) as exc:
                     report.stopped_at = offset
-                    report.reason = f"malformed record (opcode 0x{opcode:02x}): {exc or type(exc).__name__}"
+                    report.reason = f"malformed {_record_name(opcode)}: {exc or type(exc).__name__}"
                     return
                 offset += 9 + length

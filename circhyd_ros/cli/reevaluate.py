@@ -28,9 +28,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+from mcap_ros2._dynamic import serialize_dynamic
 
-from circhyd_ros.bag.reader import BagReader, BagReadError
+from circhyd_ros.bag import qos as qos_yaml
+from circhyd_ros.bag.decode import UndecodableChannel, message_decoder
+from circhyd_ros.bag.reader import BagDamagedError, BagReader, BagReadError
 from circhyd_ros.bag.schema import DefinitionNotFoundError, message_definition
 from circhyd_ros.bag.writer import BagWriteError, McapBagWriter
 from circhyd_ros.core.config_files import experiment_from_files
@@ -39,23 +41,12 @@ from circhyd_ros.core.differentiators import StateEstimate, make_differentiator
 from circhyd_ros.core.metrics import tracking_metrics
 from circhyd_ros.core.params import ParameterError
 from circhyd_ros.core.reference import trajectory_from_params
+from circhyd_ros.report.series import REEVALUATED
+from circhyd_ros.topics import (CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, GROUND_TRUTH, MEASURED_JOINT_STATES,
+                                VALVE_COMMAND)
 
 RUN_FILE = "run.mcap"
 METRICS_FILE = "metrics.json"
-PREFIX = "reevaluated"
-MEASURED = "measured_joint_states"
-COMMAND = "valve_command"
-DIAGNOSTICS = "controller/diagnostics"
-GROUND_TRUTH = "plant/ground_truth"
-#: Elements of the re-evaluated diagnostics: those of controller/diagnostics.
-DIAGNOSTIC_FIELDS = ("stamp_sec", "stamp_nanosec", "command", "unsaturated", "error", "sliding_surface",
-                     "sliding_surface_rate", "phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain",
-                     "equivalent", "approaching", "reference", "reference_velocity", "reference_acceleration",
-                     "reference_jerk")
-_LOOP_QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
-             "deadline": {"sec": 9223372036, "nsec": 854775807}, "lifespan": {"sec": 9223372036, "nsec": 854775807},
-             "liveliness": "automatic", "liveliness_lease_duration": {"sec": 9223372036, "nsec": 854775807},
-             "avoid_ros_namespace_conventions": False}
 
 
 class ReevaluationError(Exception):
@@ -78,9 +69,10 @@ class Reevaluation:
 
 
 def _decoder(channel):
-    if not channel.schema_text or channel.schema_encoding != "ros2msg":
-        raise ReevaluationError(f"{channel.topic} has no ros2msg schema to decode it with")
-    return generate_dynamic(channel.type, channel.schema_text)[channel.type]
+    try:
+        return message_decoder(channel)
+    except UndecodableChannel as exc:
+        raise ReevaluationError(str(exc)) from None
 
 
 def _find(reader: BagReader, suffix: str, topic: str | None = None):
@@ -100,12 +92,18 @@ def _stamp_ns(stamp) -> int:
 
 
 def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: str | None = None,
-               measured_topic: str | None = None, joint: str | None = None) -> tuple[Reevaluation, BagReader]:
-    """Filter + controller with the parameter files' values over the recording's measured angle."""
+               measured_topic: str | None = None, joint: str | None = None,
+               allow_partial: bool = False) -> tuple[Reevaluation, BagReader]:
+    """Filter + controller with the parameter files' values over the recording's measured angle.
+
+    A truncated or damaged recording raises BagDamagedError (what was not read) unless
+    ``allow_partial``."""
     reader = BagReader(recording)
-    measured_ch = _find(reader, MEASURED, measured_topic)
+    if not reader.report.ok and not allow_partial:
+        raise BagDamagedError(reader.report, hint="--allow-partial re-evaluates what was readable")
+    measured_ch = _find(reader, MEASURED_JOINT_STATES, measured_topic)
     if measured_ch is None:
-        raise ReevaluationError(f"{recording} has no {MEASURED} topic")
+        raise ReevaluationError(f"{recording} has no {MEASURED_JOINT_STATES} topic")
     decode = _decoder(measured_ch)
     samples = []
     for msg in reader.messages(measured_ch.topic):
@@ -152,9 +150,9 @@ def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: st
                       r.jerk))
     # The recorded answer to sample k is the k-th command (the plant matches them by order).
     recorded = None
-    namespace = measured_ch.topic[: -len(MEASURED)].rstrip("/")
-    command_ch = _find(reader, COMMAND, namespace + "/" + COMMAND) if any(
-        c.topic == namespace + "/" + COMMAND for c in reader.channels.values()) else None
+    namespace = measured_ch.topic[: -len(MEASURED_JOINT_STATES)].rstrip("/")
+    command_ch = _find(reader, VALVE_COMMAND, namespace + "/" + VALVE_COMMAND) if any(
+        c.topic == namespace + "/" + VALVE_COMMAND for c in reader.channels.values()) else None
     if command_ch is not None:
         dec = _decoder(command_ch)
         # Commands logged before sample 1 answer sample 0 (or its re-sent copies): the first only.
@@ -210,14 +208,19 @@ def _encoder(type_name: str, fallback_channel=None):
 
 def write_recording(result: Reevaluation, reader: BagReader, path: Path, *, compression: str = "none") -> dict:
     """The recording's messages plus the re-evaluated topics, in one rosbag2-layout MCAP file."""
-    measured = next(c for c in reader.channels.values() if c.topic.endswith(MEASURED))
-    namespace = measured.topic[: -len(MEASURED)].rstrip("/")
-    command_topic = f"{namespace}/{PREFIX}/{COMMAND}"
-    diag_topic = f"{namespace}/{PREFIX}/{DIAGNOSTICS}"
+    measured = next(c for c in reader.channels.values() if c.topic.endswith(MEASURED_JOINT_STATES))
+    namespace = measured.topic[: -len(MEASURED_JOINT_STATES)].rstrip("/")
+    command_topic = f"{namespace}/{REEVALUATED}/{VALVE_COMMAND}"
+    diag_topic = f"{namespace}/{REEVALUATED}/{CONTROLLER_DIAGNOSTICS}"
     existing = {c.topic: c for c in reader.channels.values()}
-    enc_cmd, cmd_text = _encoder("std_msgs/msg/Float64", existing.get(f"{namespace}/{COMMAND}"))
-    enc_diag, diag_text = _encoder("std_msgs/msg/Float64MultiArray", existing.get(f"{namespace}/{DIAGNOSTICS}"))
-    writer = McapBagWriter(path, compression=compression, custom_data={"reevaluated_from": str(reader.path)})
+    enc_cmd, cmd_text = _encoder("std_msgs/msg/Float64", existing.get(f"{namespace}/{VALVE_COMMAND}"))
+    enc_diag, diag_text = _encoder("std_msgs/msg/Float64MultiArray",
+                                   existing.get(f"{namespace}/{CONTROLLER_DIAGNOSTICS}"))
+    recorded = (reader.rosbag2_metadata or {}).get("custom_data") or {}     # the run's (plant.valve_limit...)
+    writer = McapBagWriter(path, compression=compression,
+                           custom_data={**{str(k): str(v) for k, v in recorded.items()},
+                                        "reevaluated_from": str(reader.path),
+                                        "reevaluated_controller": str(result.metrics["controller"])})
     writer.open()
     channels = {}
     for ch in sorted(reader.channels.values(), key=lambda c: c.id):
@@ -227,9 +230,17 @@ def write_recording(result: Reevaluation, reader: BagReader, path: Path, *, comp
         channels[ch.id] = writer.add_topic(ch.topic, ch.type or "", ch.offered_qos_profiles,
                                            serialization_format=ch.message_encoding,
                                            type_description_hash=ch.type_hash, definition=definition)
-    cmd_id = writer.add_topic(command_topic, "std_msgs/msg/Float64", [_LOOP_QOS], definition=("ros2msg", cmd_text))
-    diag_id = writer.add_topic(diag_topic, "std_msgs/msg/Float64MultiArray", [_LOOP_QOS],
-                               definition=("ros2msg", diag_text))
+
+    def offer(topic: str) -> list[dict]:     # the QoS of the recorded topic a re-evaluated one shadows
+        ch = existing.get(topic)
+        if ch is not None and ch.offered_qos_profiles:
+            return ch.offered_qos_profiles
+        return [qos_yaml.default_profile()]
+
+    cmd_id = writer.add_topic(command_topic, "std_msgs/msg/Float64", offer(f"{namespace}/{VALVE_COMMAND}"),
+                              definition=("ros2msg", cmd_text))
+    diag_id = writer.add_topic(diag_topic, "std_msgs/msg/Float64MultiArray",
+                               offer(f"{namespace}/{CONTROLLER_DIAGNOSTICS}"), definition=("ros2msg", diag_text))
     new = []
     label = ",".join(DIAGNOSTIC_FIELDS)
     for k, lt in enumerate(result.log_times):
@@ -263,9 +274,12 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="control law (default: the params file's, else afsmc)")
     parser.add_argument("--output", type=Path, required=True, metavar="DIR",
                         help=f"write {RUN_FILE} and {METRICS_FILE} here")
-    parser.add_argument("--measured-topic", default=None, help=f"topic of the A/D angle (default: *{MEASURED})")
+    parser.add_argument("--measured-topic", default=None,
+                        help=f"topic of the A/D angle (default: *{MEASURED_JOINT_STATES})")
     parser.add_argument("--joint", default=None, help="joint name in the JointState (default: the first)")
     parser.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help="re-evaluate a truncated or damaged recording from what is readable (exit 0)")
     return parser.parse_args(argv)
 
 
@@ -278,9 +292,10 @@ def main(argv=None) -> int:
         files = [Path(f) for f in args.params_file]
     try:
         result, reader = reevaluate(args.recording, files, law=args.controller, measured_topic=args.measured_topic,
-                                    joint=args.joint)
+                                    joint=args.joint, allow_partial=args.allow_partial)
         if not reader.report.ok:
-            print(f"reevaluate: warning: {reader.report.describe()}", file=sys.stderr)
+            print(f"reevaluate: warning: {reader.report.describe()}; re-evaluated what was readable",
+                  file=sys.stderr)
         args.output.mkdir(parents=True, exist_ok=True)
         out = args.output / RUN_FILE
         if out.resolve() == args.recording.resolve():

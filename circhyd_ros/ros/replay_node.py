@@ -8,11 +8,13 @@ and the CDR bytes published as they are.  Messages are paced by log_time, scaled
 
 Parameters: ``path``, ``rate`` (1.0), ``start_offset`` (s from the first message), ``loop``,
 ``topics`` (default all), ``delay`` (s before the first message), ``wait_for_subscribers``
-(wait, at most ``wait_timeout`` s, until every replayed topic has a subscriber).
+(wait, at most ``wait_timeout`` s, until every replayed topic has a subscriber),
+``allow_partial`` (False).
 
-A channel whose type is not installed, or that has no schema, is skipped with one warning; a
-truncated or corrupt file is replayed as far as it is readable and the node then says at which
-byte reading stopped; a missing file is an error (exit status 1).
+A channel whose type is not installed, or that has no schema, is skipped with one warning.  A
+truncated file or one with a damaged chunk is refused in one line naming what cannot be read
+(exit status 1), unless ``allow_partial``: it is then replayed as far as it is readable, and the
+node says what it skipped; a missing file is an error (exit status 1).
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..bag import qos as qos_yaml
-from ..bag.reader import BagReader, BagReadError, ReadReport
+from ..bag.reader import BagDamagedError, BagReader, BagReadError, ReadReport
 from ..bag.schema import message_class
 from .runtime import parameter_value, run_node
 
@@ -59,6 +61,7 @@ class ReplayNode(Node):
         declare("delay", 0.0)
         declare("wait_for_subscribers", False)
         declare("wait_timeout", 10.0)
+        declare("allow_partial", False)
         get = self._value
         self.path = get("path")
         self.rate = float(get("rate"))
@@ -67,6 +70,7 @@ class ReplayNode(Node):
         self.delay = float(get("delay"))
         self.wait_for_subscribers = bool(get("wait_for_subscribers"))
         self.wait_timeout = float(get("wait_timeout"))
+        self.allow_partial = bool(get("allow_partial"))
         topics = get("topics")
         self.topics = set(topics) if topics else None
         if not self.path:
@@ -76,6 +80,8 @@ class ReplayNode(Node):
         if self.start_offset < 0.0:
             raise ValueError(f"start_offset must be >= 0 s (got {self.start_offset})")
         self.reader = BagReader(self.path)
+        if not self.reader.report.ok and not self.allow_partial:
+            raise BagDamagedError(self.reader.report, hint="set allow_partial:=true to replay what is readable")
         self.result = ReplayResult(report=self.reader.report)
         self.publishers_by_channel: dict[int, object] = {}
         log = self.get_logger()
@@ -99,8 +105,8 @@ class ReplayNode(Node):
             qos = qos_yaml.to_rclpy(qos_yaml.adapt_offer(ch.offered_qos_profiles))
             self.publishers_by_channel[ch.id] = self.create_publisher(cls, ch.topic, qos)
             self.result.published[ch.topic] = 0
-        if not self.reader.report.complete:
-            log.warning(f"the recording is damaged: {self.reader.report.describe()}")
+        if not self.reader.report.ok:
+            log.warning(f"the recording is damaged, replaying what is readable: {self.reader.report.damage()}")
         log.info(f"replaying {self.path}: {len(self.publishers_by_channel)} topics at rate {self.rate:g}"
                  + (", looping" if self.loop else ""))
 
@@ -153,8 +159,8 @@ class ReplayNode(Node):
 
     def _finish(self) -> ReplayResult:
         report = self.result.report = self.reader.report
-        if not report.complete or report.skipped_chunks:
-            self.get_logger().warning(f"replayed what was readable; {report.describe()}")
+        if not report.ok:
+            self.get_logger().warning(f"replayed what was readable; skipped: {report.damage()}")
         total = sum(self.result.published.values())
         self.get_logger().info(f"replay done: {total} messages published")
         return self.result

@@ -235,6 +235,7 @@ def test_replay_of_rosbag2s_file_publishes_its_parameter_events(h, rosbag2_bag):
 
 
 def test_replay_paces_by_log_time_and_stops_where_a_truncated_file_ends(h, tmp_path):
+    """(allow_partial: a damaged file is refused without it, see test_damaged_files.py)"""
     from circhyd_ros.bag.writer import McapBagWriter
     from rclpy.serialization import serialize_message
 
@@ -254,7 +255,8 @@ def test_replay_paces_by_log_time_and_stops_where_a_truncated_file_ends(h, tmp_p
                                   parameter_overrides=[
                                       Parameter("path", value=str(tmp_path / name)), Parameter("rate", value=rate),
                                       Parameter("start_offset", value=offset),
-                                      Parameter("wait_for_subscribers", value=True)]))
+                                      Parameter("wait_for_subscribers", value=True),
+                                      Parameter("allow_partial", value=True)]))
         t0 = time.monotonic()
         result = replay.play(h.executor)
         took = time.monotonic() - t0
