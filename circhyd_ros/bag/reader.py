@@ -151,6 +151,25 @@ class ReadReport:
         return f"{self.path}: {self.damage()}; {self.messages} messages were readable"
 
 
+def _gather(buf: np.ndarray, at: np.ndarray, dtype: str) -> np.ndarray:
+    """The numbers of ``dtype`` at byte offsets ``at`` of ``buf``."""
+    width = np.dtype(dtype).itemsize
+    return buf[at[:, None] + np.arange(width)].view(dtype)[:, 0]
+
+
+def _rows(buf: np.ndarray, at: np.ndarray, size: int) -> np.ndarray:
+    """The ``size`` bytes at each offset of ``at``, one row each: a view when the offsets are
+    evenly spaced (a recording's fixed-size messages in a fixed order), else a copy."""
+    if at.size > 1:
+        step = at[1] - at[0]
+        if step >= size and np.all(np.diff(at) == step):
+            return np.lib.stride_tricks.as_strided(buf[at[0]:], shape=(at.size, size), strides=(int(step), 1),
+                                                   writeable=False)
+    elif at.size == 1:
+        return buf[at[0]:at[0] + size][None, :]
+    return buf[at[:, None] + np.arange(size)]
+
+
 def _record_name(opcode: int) -> str:
     try:
         return f"{Opcode(opcode).name.lower().replace('_', ' ')} record"
@@ -303,7 +322,8 @@ class BagReader:
             raise ValueError("chunk CRC mismatch (its content is corrupt)")
         return out
 
-    def _chunk(self, body: bytes, wanted: set[str] | None, index: int, offset: int, batches: bool = False) -> list:
+    def _chunk(self, body: bytes, wanted: set[str] | None, index: int, offset: int, batches: bool = False,
+               message_index: list[np.ndarray] | None = None) -> list:
         """The messages of one chunk record (schemas and channels in it are added); a damaged
         chunk is recorded in the report and gives none."""
         start_time = end_time = None
@@ -318,7 +338,7 @@ class BagReader:
             if pos + rlen > len(body):
                 raise ValueError(f"records length {rlen} runs past the chunk")
             data = self._decompress(compression, memoryview(body)[pos:pos + rlen], _size, crc)
-            return self._chunk_batches(data, wanted) if batches else self._chunk_records(data, wanted)
+            return self._chunk_batches(data, wanted, message_index) if batches else self._chunk_records(data, wanted)
         except (ValueError, struct.error, UnicodeDecodeError, OverflowError, MemoryError, McapError) as exc:
             self.report.skipped_chunks.append(SkippedChunk(index, offset, 9 + len(body), compression,
                                                            str(exc) or type(exc).__name__, start_time, end_time))
@@ -366,49 +386,107 @@ class BagReader:
             out.sort(key=lambda r: r[1])
         return out
 
-    def _chunk_batches(self, data: bytes, wanted: set[str] | None) -> list:
-        view = memoryview(data)
-        pos, end = 0, len(data)
+    def _walk(self, view: memoryview, pos: int, stop: int, found: dict[int, list[int]]) -> None:
+        """Records of a chunk from ``pos`` to exactly ``stop``: message positions into ``found``
+        (by channel id), schemas and channels added; ValueError if the framing is broken."""
         unpack = struct.unpack_from
-        starts: dict[int, list[int]] = {}
         message = Opcode.MESSAGE
-        while pos < end:
-            if end - pos < 9:
+        while pos < stop:
+            if stop - pos < 9:
                 raise ValueError("chunk ends inside a record header")
             opcode, length = unpack("<BQ", view, pos)
             body_start = pos + 9
-            if body_start + length > end:
+            if body_start + length > stop:
                 raise ValueError("chunk record runs past the chunk")
             if opcode == message:
                 if length < 22:
                     raise ValueError("message record shorter than its header")
                 (channel_id,) = unpack("<H", view, body_start)
-                found = starts.get(channel_id)
-                if found is None:
-                    found = starts[channel_id] = []
-                found.append(pos)
+                at = found.get(channel_id)
+                if at is None:
+                    at = found[channel_id] = []
+                at.append(pos)
             else:
                 self._definition(opcode, view[body_start:body_start + length])
             pos = body_start + length
+
+    def _indexed(self, buf: np.ndarray, view: memoryview,
+                 index: list[tuple[int, np.ndarray]]) -> dict[int, np.ndarray] | None:
+        """Message positions by channel id from the chunk's message indexes, checked against the
+        chunk (each entry a message record of its channel, none overlapping; the records between
+        them walked); None if the indexes do not describe the chunk."""
+        end = buf.size
+        at = np.sort(np.concatenate([offsets for _, offsets in index]).astype(np.int64))
+        if at.size == 0 or at[0] < 0 or at[-1] + 31 > end or np.any(at[1:] == at[:-1]):
+            return None
+        if np.any(buf[at] != Opcode.MESSAGE):
+            return None
+        lengths = _gather(buf, at + 1, "<u8")
+        if np.any(lengths < 22) or np.any(lengths > end):
+            return None
+        ends = at + 9 + lengths.astype(np.int64)
+        gap_start, gap_stop = np.r_[0, ends], np.r_[at, end]
+        if np.any(gap_start > gap_stop):
+            return None                                 # overlapping records
+        found: dict[int, list[int]] = {}
+        gaps = gap_start < gap_stop
+        for a, b in zip(gap_start[gaps].tolist(), gap_stop[gaps].tolist()):
+            self._walk(view, a, b, found)              # schemas, channels (and any message not indexed)
+        out: dict[int, np.ndarray] = {}
+        for channel_id, offsets in index:
+            offsets = offsets.astype(np.int64)
+            if np.any(_gather(buf, offsets + 9, "<u2") != channel_id) or channel_id in out:
+                return None
+            out[channel_id] = offsets
+        for c, extra in found.items():
+            out[c] = np.sort(np.r_[out.get(c, np.empty(0, np.int64)), np.asarray(extra, np.int64)])
+        return out
+
+    def _chunk_batches(self, data: bytes, wanted: set[str] | None,
+                       index: list[tuple[int, np.ndarray]] | None = None) -> list:
+        view = memoryview(data)
         buf = np.frombuffer(data, dtype=np.uint8)
-        eight = np.arange(8)
+        positions = self._indexed(buf, view, index) if index else None
+        if positions is None:
+            found: dict[int, list[int]] = {}
+            self._walk(view, 0, len(data), found)
+            positions = {c: np.asarray(p, dtype=np.int64) for c, p in found.items()}
         out = []
-        for channel_id, found in starts.items():
+        for channel_id, at in positions.items():
             ch = self.channels.get(channel_id)
-            if ch is None or (wanted is not None and ch.topic not in wanted):
+            if ch is None or (wanted is not None and ch.topic not in wanted) or at.size == 0:
                 continue
-            at = np.asarray(found, dtype=np.int64)
-            log_times = buf[(at + 15)[:, None] + eight].view("<u8")[:, 0].astype(np.int64)   # 9 + channel, sequence
+            log_times = _gather(buf, at + 15, "<u8").astype(np.int64)     # after opcode, length, channel, sequence
             if np.any(log_times[1:] < log_times[:-1]):
                 order = np.argsort(log_times, kind="stable")
                 at, log_times = at[order], log_times[order]
-            lengths = buf[(at + 1)[:, None] + eight].view("<u8")[:, 0].astype(np.int64)
-            for length in np.unique(lengths):
-                same = lengths == length
-                rows = buf[(at[same] + 31)[:, None] + np.arange(int(length) - 22)]       # 9 + the 22-byte header
-                out.append((ch, log_times[same], rows))
+            lengths = _gather(buf, at + 1, "<u8").astype(np.int64)
+            groups = [lengths[0]] if np.all(lengths == lengths[0]) else np.unique(lengths).tolist()
+            for length in groups:
+                same = slice(None) if len(groups) == 1 else lengths == length
+                out.append((ch, log_times[same], _rows(buf, at[same] + 31, int(length) - 22)))
             self.report.messages += at.size
         return out
+
+    def _message_indexes(self, f, pos: int, size: int) -> tuple[list[np.ndarray], int]:
+        """The message index records following a chunk (their offsets into its records) and the
+        file position after them; reading stops at any other or damaged record (read again by
+        the scan)."""
+        out = []
+        while True:
+            head = f.read(9)
+            if len(head) < 9 or head[0] != Opcode.MESSAGE_INDEX:
+                break
+            (length,) = struct.unpack_from("<Q", head, 1)
+            if pos + 9 + length > size or length < 6:
+                break
+            body = f.read(length)
+            channel_id, n = struct.unpack_from("<HI", body, 0)
+            if n % 16 == 0 and 6 + n <= length:
+                out.append((channel_id, np.frombuffer(body, dtype="<u8", count=n // 8, offset=6).reshape(-1, 2)[:, 1]))
+            pos += 9 + length
+        f.seek(pos)
+        return out, pos
 
     def _scan(self, wanted: set[str] | None, batches: bool = False) -> Iterator[RawMessage]:
         """One pass over the file; the first pass also collects the metadata records."""
@@ -437,10 +515,14 @@ class BagReader:
                     report.reason = f"a {_record_name(opcode)} of {length} bytes runs past the end of the file"
                     return
                 body = f.read(length)
+                next_offset = offset + 9 + length
                 try:
                     if opcode == Opcode.CHUNK:
                         chunks += 1
-                        yield from self._chunk(body, wanted, chunks - 1, offset, batches)
+                        message_index = None
+                        if batches:
+                            message_index, next_offset = self._message_indexes(f, next_offset, size)
+                        yield from self._chunk(body, wanted, chunks - 1, offset, batches, message_index)
                     elif opcode == Opcode.MESSAGE:
                         cid, seq, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
                         ch = self.channels.get(cid)
@@ -478,4 +560,4 @@ class BagReader:
                     report.stopped_at = offset
                     report.reason = f"malformed {_record_name(opcode)}: {exc or type(exc).__name__}"
                     return
-                offset += 9 + length
+                offset = next_offset

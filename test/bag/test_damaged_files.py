@@ -120,3 +120,27 @@ def test_replay_refuses_a_damaged_file_unless_partial_allowed(recording, kind, t
     out = played.stdout + played.stderr
     assert played.returncode == 0, out
     assert "Traceback" not in out and "replayed what was readable; skipped:" in out and expected in out
+
+
+def test_batches_do_not_trust_the_message_indexes(recording, tmp_path):
+    """The message indexes (outside the chunks' CRC) only locate messages: wrong ones are noticed
+    and the chunk is walked record by record, with the same messages as a result."""
+    path, chunks = recording
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    data = bytearray(path.read_bytes())
+    c = chunks[0]
+    for start in list(c.message_index_offsets.values())[:2]:      # two channels' index entries shifted
+        data[start + 9 + 6 + 8] ^= 0x10
+    broken = tmp_path / "index.mcap"
+    broken.write_bytes(bytes(data))
+
+    def read(p):
+        out = {}
+        for ch, log_times, rows in BagReader(p, scan=False).batches():
+            out.setdefault(ch.topic, []).extend(zip(log_times.tolist(), map(bytes, rows)))
+        return out
+
+    assert read(broken) == read(path)
+    assert sum(len(v) for v in read(path).values()) == sum(summary.statistics.channel_message_counts.values())
+    assert read(path) == {t: [(m.log_time, m.data) for m in BagReader(path).messages(t)] for t in read(path)}
