@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Collection, Sequence
 
 import numpy as np
 
@@ -81,10 +81,12 @@ class FixedLayout:
         """Which rows (messages of :attr:`size` bytes) have this layout."""
         return np.all(rows[:, self.constant] == self.template[self.constant], axis=1)
 
-    def values(self, rows: np.ndarray) -> dict[str, np.ndarray]:
-        """The numbers of rows that :meth:`matches`, by field name."""
+    def values(self, rows: np.ndarray, names: Collection[str] | None = None) -> dict[str, np.ndarray]:
+        """The numbers of rows that :meth:`matches`, by field name (only ``names`` if given)."""
         out = {}
         for name, offset, dtype in self.fields:
+            if names is not None and name not in names:
+                continue
             width = np.dtype(dtype).itemsize
             out[name] = np.ascontiguousarray(rows[:, offset:offset + width]).view(dtype)[:, 0]
         return out

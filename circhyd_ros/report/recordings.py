@@ -22,6 +22,10 @@ from .plots import adaptation_figure, comparison_figure, save_png, tracking_figu
 from .series import Recording, RecordingError, recording_metrics, series_from_recording
 
 ADAPTATION_SERIES = ("phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain")
+#: Stretches a long run is cut into for its figures (see :func:`plotted`).
+PLOT_BUCKETS = 4000
+#: The series a report uses (metrics, tracking.png, adaptation.png): read only these.
+REPORT_SERIES = ("reference", "angle", "measured_angle", "x1", "command") + ADAPTATION_SERIES
 CSV_COLUMNS = ("label", "file", "controller", "angle_source", "duration_s", "window_start_s", "samples",
                "samples_missing", "max_abs_error_deg", "rms_error_deg", "iae_deg_s", "rms_u_v", "max_abs_u_v",
                "chattering_v_per_step", "saturation_percent", "phi_hat_1_final", "phi_hat_2_final",
@@ -44,17 +48,47 @@ def run_figures(source: str | Path | Mapping[str, Any], output_dir: str | Path, 
     unreadable recording (PartialRecordingError for a damaged one, unless ``allow_partial``).
     ``reevaluated`` draws reevaluate's commands and estimates.
     """
-    series = (series_from_recording(source, namespace, reevaluated, allow_partial=allow_partial)
-              if isinstance(source, (str, Path)) else source)
+    series = (series_from_recording(source, namespace, reevaluated, allow_partial=allow_partial,
+                                    series=REPORT_SERIES) if isinstance(source, (str, Path)) else source)
     out = Path(output_dir)
     if title is None:
         title = _title(series)
+    series = plotted(series)
     written = {"tracking": save_png(tracking_figure(series, title), out / "tracking.png")}
     if has_adaptation(series):
         written["adaptation"] = save_png(adaptation_figure(series, title and f"{title}\nparameter estimates "
                                                                              f"and proportional gain"),
                                          out / "adaptation.png")
     return written
+
+
+def plotted(series: Mapping[str, Any], buckets: int = PLOT_BUCKETS) -> Mapping[str, Any]:
+    """``series`` with a few points per pixel column: a run longer than ``2 buckets`` samples is
+    cut into ``buckets`` equal stretches, of which only the first and last sample and those where
+    a plotted series (or the tracking error) has its minimum or maximum are kept, so that every
+    curve's envelope is drawn as with all the samples, in a fraction of the memory."""
+    n = len(series["time"])
+    if n <= 2 * buckets:
+        return series
+    width = -(-n // buckets)
+    rows = -(-n // width)
+    keep = np.zeros(rows * width, dtype=bool)
+    keep[::width] = True
+    keep[width - 1::width] = True
+    keep[n - 1] = True
+    angle = next((series[a] for a in ("angle", "measured_angle", "x1") if a in series), None)
+    curves = [series[k] for k in REPORT_SERIES if k in series]
+    if angle is not None and "reference" in series:
+        curves.append(np.asarray(series["reference"], dtype=float) - np.asarray(angle, dtype=float))
+    for values in curves:
+        values = np.asarray(values, dtype=float)
+        for pick, fill in ((np.argmin, np.inf), (np.argmax, -np.inf)):
+            padded = np.full(rows * width, fill)
+            padded[:n] = np.where(np.isnan(values), fill, values)      # NaN is neither extreme
+            keep[np.arange(rows) * width + pick(padded.reshape(rows, width), axis=1)] = True
+    keep = keep[:n]
+    reduced = {k: (v[keep] if isinstance(v, np.ndarray) and v.shape == (n,) else v) for k, v in series.items()}
+    return reduced
 
 
 def _title(series: Mapping[str, Any]) -> str | None:
@@ -159,7 +193,7 @@ def report_recording(path: str | Path, output_dir: str | Path, *, label: str | N
     """Metrics (metrics.json) and figures of one recording in ``output_dir`` (a damaged one
     only with ``allow_partial``: metrics.json then lists the damage)."""
     path = Path(path)
-    series = series_from_recording(path, namespace, reevaluated, allow_partial=allow_partial)
+    series = series_from_recording(path, namespace, reevaluated, allow_partial=allow_partial, series=REPORT_SERIES)
     metrics = recording_metrics(series, valve_limit_v, window_start)
     metrics["file"] = str(path)
     metrics["truncated"] = series.truncated

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from array import array
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Collection, Mapping, Sequence
 
 import numpy as np
 
@@ -116,7 +116,8 @@ class _Topic:
     """Samples of one topic in arrival order, as numpy blocks: stamps (ns, or -1 for none),
     log times (ns) and named float64 values; rows are added one at a time or a block at once."""
 
-    def __init__(self) -> None:
+    def __init__(self, keep: frozenset[str] | None = None) -> None:
+        self.keep = keep                 # the value names kept (None: all)
         self._blocks: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
         self._names: tuple[str, ...] | None = None
         self._stamps = array("q")
@@ -124,6 +125,9 @@ class _Topic:
         self._columns: list[array] = []
 
     def add(self, stamp: int, log_time: int, names: tuple[str, ...], values: Sequence[float]) -> None:
+        if self.keep is not None:
+            kept = [(n, v) for n, v in zip(names, values) if n in self.keep]
+            names, values = tuple(n for n, _ in kept), [v for _, v in kept]
         if names != self._names:
             self.flush()
             self._names = names
@@ -136,7 +140,9 @@ class _Topic:
     def add_block(self, stamps: np.ndarray, log_times: np.ndarray, values: dict[str, np.ndarray]) -> None:
         self.flush()
         if stamps.size:
-            self._blocks.append((stamps, log_times, values))
+            keep = self.keep
+            self._blocks.append((stamps, log_times, values if keep is None else
+                                 {n: v for n, v in values.items() if n in keep}))
 
     def flush(self) -> None:
         if self._names is not None and len(self._stamps):
@@ -144,6 +150,9 @@ class _Topic:
                                  np.frombuffer(self._log_times, dtype=np.int64),
                                  {n: np.frombuffer(c, dtype=np.float64) for n, c in zip(self._names, self._columns)}))
         self._names, self._stamps, self._log_times, self._columns = None, array("q"), array("q"), []
+
+    def clear(self) -> None:
+        self._blocks = []
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """(stamps, log_times, values by name): the blocks joined, NaN where a block lacks a name."""
@@ -173,6 +182,14 @@ class _Channel:
         self._decoder = None
         self._undecodable = False
         self._layouts: dict[int, FixedLayout | None] = {}
+        keep = topic.keep               # the layout fields read: the stamp and the kept series'
+        if keep is None:
+            self._fields = None
+        elif self.base in _JOINT_STATE_SERIES:
+            self._fields = {"sec", "nanosec"} | {array for series, array in zip(
+                _JOINT_STATE_SERIES[self.base], ("position", "velocity", "effort")) if series in keep}
+        else:
+            self._fields = {"stamp_sec", "stamp_nanosec", "data"} | set(keep)
 
     def add_batch(self, log_times: np.ndarray, rows: np.ndarray) -> None:
         self.count += log_times.size
@@ -185,7 +202,8 @@ class _Channel:
         else:
             ok = layout.matches(rows)
             every = bool(ok.all())
-            self._add_fixed(log_times if every else log_times[ok], layout.values(rows if every else rows[ok]))
+            self._add_fixed(log_times if every else log_times[ok],
+                            layout.values(rows if every else rows[ok], self._fields))
             slow = () if every else np.flatnonzero(~ok)
         for i in slow:
             self._add_one(rows[i].tobytes(), int(log_times[i]))
@@ -343,7 +361,8 @@ def _mcap_files(path: Path) -> list[Path]:
     return [path]
 
 
-def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recording") -> ReadReport:
+def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recording",
+               keep: frozenset[str] | None = None) -> ReadReport:
     """Decode the circhyd_ros topics of one MCAP file into ``topics``, in one pass; its read report."""
     try:
         reader = BagReader(path, scan=False)
@@ -360,7 +379,7 @@ def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recordin
             if handler is False:
                 where = _split_topic(ch.topic)
                 handler = channels[ch.id] = None if where is None else _Channel(
-                    ch, where[1], topics.setdefault(where, _Topic()), rec.notes)
+                    ch, where[1], topics.setdefault(where, _Topic(keep)), rec.notes)
             if handler is None:
                 counts[ch.topic] = counts.get(ch.topic, 0) + log_times.size
             else:
@@ -410,6 +429,8 @@ def _file_on_grid(name: str, stamps: np.ndarray, values: dict[str, np.ndarray], 
     A message repeating a sample stamp with the same values (a lock-step start re-sends sample 0
     until the loop answers it) is counted once; with other values, the last one is used."""
     n = grid.size
+    if stamps.size == n and np.array_equal(stamps, grid):      # every sample once, in order: as it is
+        return np.ones(n, dtype=bool), values
     index = np.searchsorted(grid, stamps)
     present = np.zeros(n, dtype=bool)
     present[index] = True
@@ -439,6 +460,20 @@ def _file_on_grid(name: str, stamps: np.ndarray, values: dict[str, np.ndarray], 
     return present, columns
 
 
+def _sample_grid(stamps: list[np.ndarray]) -> np.ndarray:
+    """Every sample stamp of the topics, sorted, once (topics that hold the same stamps, the
+    usual case, cost no copy)."""
+    grid = None
+    for s in stamps:
+        if grid is not None and s.size == grid.size and np.array_equal(s, grid):
+            continue
+        if grid is None and s.size and np.all(s[1:] > s[:-1]):
+            grid = s
+            continue
+        grid = np.unique(s) if grid is None else np.union1d(grid, s)
+    return grid
+
+
 def _align(topics: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
     entries = {name: topics[(n, name)].arrays() for (n, name) in topics if n == ns}
     diagnostics, command = CONTROLLER_DIAGNOSTICS, VALVE_COMMAND
@@ -454,11 +489,13 @@ def _align(topics: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
     if not stamped:
         raise RecordingError(f"{rec.path}: no stamped circhyd_ros topic (measured_joint_states, joint_states, "
                              f"reference, controller/diagnostics, plant/ground_truth) to align samples on")
-    grid = np.unique(np.concatenate([entries[name][0] for name in stamped]))
+    grid = _sample_grid([entries[name][0] for name in stamped])
     out: dict[tuple[str, str], np.ndarray] = {}
     for name in stamped:
-        stamps, _, values = entries[name]
+        stamps, log_times, values = entries[name]
         rec.present[name], columns = _file_on_grid(name, stamps, values, grid, rec)
+        entries[name] = (stamps, log_times, {})        # the raw values are no longer needed
+        topics[(ns, name)].clear()
         for key, col in columns.items():
             out.setdefault((name, key), col)
     origin = _origin(rec.run, int(grid[0]))
@@ -486,7 +523,7 @@ def _align(topics: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
         take(JOINT_STATES, key)
     for key in _DIAGNOSTIC_SERIES:
         take(diagnostics, key)
-    if "command" not in rec and command in entries:
+    if "command" not in rec and command in entries and "command" in entries[command][2]:
         rec["command"] = _commands_by_log_time(entries, command, grid)
         rec.present[command] = ~np.isnan(rec["command"])
         rec.sources["command"] = command
@@ -534,7 +571,7 @@ def _commands_by_log_time(entries: dict, topic: str, grid: np.ndarray) -> np.nda
 
 
 def series_from_recording(path: str | Path, namespace: str | None = None, reevaluated: bool = False, *,
-                          allow_partial: bool = False) -> Recording:
+                          allow_partial: bool = False, series: Collection[str] | None = None) -> Recording:
     """The series of a recording, named as :data:`~circhyd_ros.core.closed_loop.SERIES`.
 
     Parameters
@@ -552,6 +589,9 @@ def series_from_recording(path: str | Path, namespace: str | None = None, reeval
     allow_partial : bool
         Use what is readable of a truncated file or one with damaged chunks (``truncated``
         and ``damage`` then say what was left out) instead of raising :class:`PartialRecordingError`.
+    series : collection of str, optional
+        Keep only these series (and ``time``, ``stamp_ns``): less memory for a long recording.
+        The samples are those of every stamped topic all the same.
 
     Returns
     -------
@@ -570,11 +610,12 @@ def series_from_recording(path: str | Path, namespace: str | None = None, reeval
     path = Path(path)
     if not path.exists():
         raise RecordingError(f"{path}: no such file")
+    keep = None if series is None else frozenset(series)
     rec = Recording()
     rec.path = path
     topics: dict[tuple[str, str], _Topic] = {}
     for file in _mcap_files(path):
-        report = _read_file(file, topics, rec)
+        report = _read_file(file, topics, rec, keep)
         if not report.ok:
             rec.truncated |= not report.complete
             rec.damage.append(f"{file}: {report.damage()}")

@@ -84,3 +84,23 @@ def test_missing_series_are_named(analytic):
         adaptation_figure({"time": analytic["time"]})
     with pytest.raises(PlotError, match="no runs"):
         comparison_figure([])
+
+
+def test_plotted_keeps_every_curves_envelope():
+    from circhyd_ros.report.recordings import plotted
+
+    rng = np.random.default_rng(1)
+    n = 100_003
+    t = np.arange(n) * 1e-3
+    series = {"time": t, "reference": np.sin(t), "angle": np.sin(t) + rng.normal(0, 1e-3, n),
+              "command": rng.normal(0, 1, n), "phi_hat_1": np.cumsum(rng.normal(0, 1, n))}
+    series["command"][12345] = 50.0                         # a spike
+    series["angle"][777] = np.nan
+    small = plotted(series, buckets=1000)
+    assert 2000 <= len(small["time"]) <= 1000 * 2 * 5 + 2000
+    assert small["time"][0] == t[0] and small["time"][-1] == t[-1] and np.all(np.diff(small["time"]) > 0)
+    for name in ("reference", "angle", "command", "phi_hat_1"):
+        assert np.nanmax(small[name]) == np.nanmax(series[name]) and np.nanmin(small[name]) == np.nanmin(series[name])
+    error = series["reference"] - series["angle"]
+    assert np.nanmax(small["reference"] - small["angle"]) == np.nanmax(error)
+    assert plotted({"time": t[:500], "reference": t[:500]}, buckets=1000)["time"].size == 500

@@ -255,3 +255,12 @@ def test_identical_copies_of_a_sample_are_counted_once(tmp_path, schemas):
     np.testing.assert_allclose(rec["measured_angle"], [0.0, 0.1, 0.25])
     assert any("2 identical copies of a sample" in n for n in rec.notes)
     assert any("1 messages repeat a sample stamp" in n for n in rec.notes)
+
+
+def test_a_selection_of_series_reads_the_same_values(analytic_file):
+    whole = series_from_recording(analytic_file)
+    some = series_from_recording(analytic_file, series=("reference", "phi_hat_2"))
+    assert set(some) == {"time", "stamp_ns", "reference", "phi_hat_2"}
+    for name in some:
+        np.testing.assert_array_equal(some[name], whole[name])
+    assert {k: v.tolist() for k, v in some.present.items()} == {k: v.tolist() for k, v in whole.present.items()}
