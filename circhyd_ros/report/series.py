@@ -113,12 +113,17 @@ def valve_limit(series: Mapping[str, Any]) -> float:
 
 
 class _Topic:
-    """Samples of one topic in arrival order, as numpy blocks: stamps (ns, or -1 for none),
-    log times (ns) and named float64 values; rows are added one at a time or a block at once."""
+    """Samples of one topic in arrival order, as numpy blocks: stamps (ns), log times (ns) and
+    named float64 values; rows are added one at a time or a block at once.  Only what the
+    alignment needs is kept: the ``keep`` names, stamps if ``stamped`` (not for valve_command),
+    log times while ``timed`` (the valve commands and the topic they are matched against)."""
 
-    def __init__(self, keep: frozenset[str] | None = None) -> None:
+    def __init__(self, keep: frozenset[str] | None = None, stamped: bool = True) -> None:
         self.keep = keep                 # the value names kept (None: all)
-        self._blocks: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
+        self.stamped = stamped
+        self.timed = True
+        self.rows = 0
+        self._blocks: list[tuple[int, np.ndarray | None, np.ndarray | None, dict[str, np.ndarray]]] = []
         self._names: tuple[str, ...] | None = None
         self._stamps = array("q")
         self._log_times = array("q")
@@ -139,30 +144,37 @@ class _Topic:
 
     def add_block(self, stamps: np.ndarray, log_times: np.ndarray, values: dict[str, np.ndarray]) -> None:
         self.flush()
-        if stamps.size:
+        n = log_times.size
+        if n:
             keep = self.keep
-            self._blocks.append((stamps, log_times, values if keep is None else
-                                 {n: v for n, v in values.items() if n in keep}))
+            self.rows += n
+            self._blocks.append((n, stamps if self.stamped else None, log_times if self.timed else None,
+                                 values if keep is None else {k: v for k, v in values.items() if k in keep}))
 
     def flush(self) -> None:
         if self._names is not None and len(self._stamps):
-            self._blocks.append((np.frombuffer(self._stamps, dtype=np.int64),
-                                 np.frombuffer(self._log_times, dtype=np.int64),
-                                 {n: np.frombuffer(c, dtype=np.float64) for n, c in zip(self._names, self._columns)}))
+            names, columns = self._names, self._columns
+            stamps, log_times = np.frombuffer(self._stamps, dtype=np.int64), np.frombuffer(self._log_times, np.int64)
+            self._names = None
+            self.add_block(stamps, log_times, {n: np.frombuffer(c, dtype=np.float64) for n, c in zip(names, columns)})
         self._names, self._stamps, self._log_times, self._columns = None, array("q"), array("q"), []
 
     def clear(self) -> None:
         self._blocks = []
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """(stamps, log_times, values by name): the blocks joined, NaN where a block lacks a name."""
+        """(stamps, log_times, values by name): the blocks joined, NaN where a block lacks a name;
+        stamps or log times that were not all kept are empty."""
         self.flush()
         blocks = self._blocks
-        stamps = np.concatenate([b[0] for b in blocks]) if blocks else np.empty(0, np.int64)
-        log_times = np.concatenate([b[1] for b in blocks]) if blocks else np.empty(0, np.int64)
-        names = list(dict.fromkeys(n for b in blocks for n in b[2]))
-        values = {n: np.concatenate([b[2].get(n, np.full(b[0].size, np.nan)) for b in blocks]) for n in names}
-        self._blocks = [(stamps, log_times, values)] if blocks else []
+        empty = np.empty(0, np.int64)
+        stamps = np.concatenate([b[1] for b in blocks]) if blocks and all(b[1] is not None for b in blocks) else empty
+        log_times = (np.concatenate([b[2] for b in blocks]) if blocks and all(b[2] is not None for b in blocks)
+                     else empty)
+        names = list(dict.fromkeys(n for b in blocks for n in b[3]))
+        values = {n: np.concatenate([b[3].get(n, np.full(b[0], np.nan)) for b in blocks]) for n in names}
+        self._blocks = [(self.rows, stamps if stamps.size else None, log_times if log_times.size else None, values)] \
+            if blocks else []
         return stamps, log_times, values
 
 
@@ -361,6 +373,23 @@ def _mcap_files(path: Path) -> list[Path]:
     return [path]
 
 
+def _topic(topics: dict[tuple[str, str], _Topic], where: tuple[str, str], keep: frozenset[str] | None) -> _Topic:
+    """The :class:`_Topic` of ``where`` (namespace, name); log times are kept for the valve
+    commands and measured_joint_states, and for the others only while a namespace has no
+    measured_joint_states (which is then what commands are matched against by log time)."""
+    topic = topics.get(where)
+    if topic is None:
+        ns, name = where
+        topic = topics[where] = _Topic(keep, stamped=_base(name) != VALVE_COMMAND)
+        if name == MEASURED_JOINT_STATES:
+            for (other_ns, other), t in topics.items():
+                if other_ns == ns and other not in (MEASURED_JOINT_STATES,) and _base(other) != VALVE_COMMAND:
+                    t.timed = False
+        elif _base(name) != VALVE_COMMAND and (ns, MEASURED_JOINT_STATES) in topics:
+            topic.timed = False
+    return topic
+
+
 def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recording",
                keep: frozenset[str] | None = None) -> ReadReport:
     """Decode the circhyd_ros topics of one MCAP file into ``topics``, in one pass; its read report."""
@@ -379,7 +408,7 @@ def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recordin
             if handler is False:
                 where = _split_topic(ch.topic)
                 handler = channels[ch.id] = None if where is None else _Channel(
-                    ch, where[1], topics.setdefault(where, _Topic(keep)), rec.notes)
+                    ch, where[1], _topic(topics, where, keep), rec.notes)
             if handler is None:
                 counts[ch.topic] = counts.get(ch.topic, 0) + log_times.size
             else:
@@ -623,7 +652,7 @@ def series_from_recording(path: str | Path, namespace: str | None = None, reeval
         raise PartialRecordingError("; ".join(rec.damage))
     rec.notes[:0] = [f"{line}; using what was readable" for line in rec.damage]
     rec.run = _run_metadata(rec.metadata)
-    if not any(t.arrays()[0].size for t in topics.values()):
+    if not any(t.rows for t in topics.values()):
         held = ", ".join(sorted(rec.message_counts)) or "no messages at all"
         state = " (damaged: see above)" if rec.damage else ""
         raise RecordingError(f"{path}: no circhyd_ros topics in the recording{state}; it holds {held}")
