@@ -8,7 +8,8 @@ written by :func:`~circhyd_ros.ros.series_recording.write_series_recording` (the
 layouts and chunking of ``run_experiment --output``).  Then, each in a fresh subprocess whose
 peak RSS is taken with ``resource.getrusage(RUSAGE_CHILDREN)``: reading the series alone
 (``series_from_recording``) and the whole ``report`` command (metrics and both figures).
-Prints MB/s (file size / wall time) and peak RSS; the recording is deleted unless ``--keep``.
+Prints MB/s (file size / wall time, and per CPU second: a loaded machine stretches the wall
+time) and peak RSS; the recording is deleted unless ``--keep``.
 """
 from __future__ import annotations
 
@@ -27,8 +28,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # measure this checkout
 
 WRAPPER = ("import resource, subprocess, sys; p = subprocess.run(sys.argv[1:]); "
-           "print('maxrss_kib', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); "
-           "sys.exit(p.returncode)")
+           "r = resource.getrusage(resource.RUSAGE_CHILDREN); "
+           "print('usage', r.ru_maxrss, r.ru_utime + r.ru_stime, file=sys.stderr); sys.exit(p.returncode)")
 READ_SERIES = """
 import sys, time
 from circhyd_ros.report.series import recording_metrics, series_from_recording
@@ -60,9 +61,9 @@ def make_recording(path: Path, size_mb: float, compression: str) -> tuple[int, f
     return n, time.perf_counter() - t0
 
 
-def measure(args: list[str]) -> tuple[float, float, str]:
-    """(wall s, peak RSS MB, stdout) of ``python args...`` in a fresh subprocess (started by a
-    small wrapper, so that RUSAGE_CHILDREN holds that one process only)."""
+def measure(args: list[str]) -> tuple[float, float, float, str]:
+    """(wall s, CPU s, peak RSS MB, stdout) of ``python args...`` in a fresh subprocess (started
+    by a small wrapper, so that RUSAGE_CHILDREN holds that one process only)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", WRAPPER, sys.executable, *args], capture_output=True, text=True,
@@ -70,8 +71,8 @@ def measure(args: list[str]) -> tuple[float, float, str]:
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"bench_report: {' '.join(args[:3])} failed ({proc.returncode}): {proc.stderr.strip()}")
-    peak_kib = int(proc.stderr.strip().splitlines()[-1].split()[1])     # ru_maxrss: KiB on Linux
-    return wall, peak_kib / 1024.0, proc.stdout
+    _, peak_kib, cpu = proc.stderr.strip().splitlines()[-1].split()     # ru_maxrss: KiB on Linux
+    return wall, float(cpu), int(peak_kib) / 1024.0, proc.stdout
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,16 +92,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"recording: {path} {size_mb:.1f} MB ({args.compression}), {samples} samples "
               f"({samples / 1000:.0f} s at 1 kHz), written in {write_s:.1f} s")
         rows = {}
-        wall, rss, out = measure(["-c", READ_SERIES, str(path)])
+        wall, cpu, rss, out = measure(["-c", READ_SERIES, str(path)])
         read_s = float(out.split()[0])
-        rows["series"] = {"wall_s": wall, "read_s": read_s, "peak_rss_mb": rss,
+        rows["series"] = {"wall_s": wall, "cpu_s": cpu, "read_s": read_s, "peak_rss_mb": rss,
                           "mb_per_s": size_mb / read_s, "mb_per_s_wall": size_mb / wall}
-        print(f"series_from_recording + metrics: {read_s:.2f} s ({size_mb / read_s:.1f} MB/s), process "
-              f"{wall:.2f} s wall ({size_mb / wall:.1f} MB/s), peak RSS {rss:.0f} MB")
-        wall, rss, _ = measure(["-m", "circhyd_ros.cli.report", str(path), "--output", str(work / "report")])
-        rows["report"] = {"wall_s": wall, "peak_rss_mb": rss, "mb_per_s_wall": size_mb / wall}
+        print(f"series_from_recording + metrics: {read_s:.2f} s ({size_mb / read_s:.1f} MB/s); process "
+              f"{wall:.2f} s wall ({size_mb / wall:.1f} MB/s), {cpu:.2f} s CPU, peak RSS {rss:.0f} MB")
+        wall, cpu, rss, _ = measure(["-m", "circhyd_ros.cli.report", str(path), "--output", str(work / "report")])
+        rows["report"] = {"wall_s": wall, "cpu_s": cpu, "peak_rss_mb": rss, "mb_per_s_wall": size_mb / wall,
+                          "mb_per_cpu_s": size_mb / cpu}
         print(f"report (metrics, tracking.png, adaptation.png): {wall:.2f} s wall ({size_mb / wall:.1f} MB/s), "
-              f"peak RSS {rss:.0f} MB")
+              f"{cpu:.2f} s CPU ({size_mb / cpu:.1f} MB per CPU s), peak RSS {rss:.0f} MB")
+        print(f"(load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
         if args.json is not None:
             args.json.write_text(json.dumps({"size_mb": size_mb, "compression": args.compression,
                                              "samples": samples, **rows}, indent=2) + "\n")

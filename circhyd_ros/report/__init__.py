@@ -16,7 +16,7 @@ import importlib
 
 _EXPORTS = {
     "series_from_recording": "series", "recording_metrics": "series", "Recording": "series",
-    "RecordingError": "series",
+    "RecordingError": "series", "PartialRecordingError": "series",
     "tracking_figure": "plots", "adaptation_figure": "plots", "comparison_figure": "plots", "save_png": "plots",
     "run_figures": "recordings", "report_recording": "recordings", "report_recordings": "recordings",
     "comparison_runs": "comparison", "run_comparison": "comparison", "write_comparison": "comparison",

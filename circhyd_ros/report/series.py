@@ -171,8 +171,11 @@ class _Topic:
         stamps = np.concatenate([b[1] for b in blocks]) if blocks and all(b[1] is not None for b in blocks) else empty
         log_times = (np.concatenate([b[2] for b in blocks]) if blocks and all(b[2] is not None for b in blocks)
                      else empty)
+        blocks = self._blocks = [(b[0], None, None, b[3]) for b in blocks]
         names = list(dict.fromkeys(n for b in blocks for n in b[3]))
-        values = {n: np.concatenate([b[3].get(n, np.full(b[0], np.nan)) for b in blocks]) for n in names}
+        values = {}
+        for n in names:       # one column at a time, its blocks freed at once: a column's memory, not a topic's
+            values[n] = np.concatenate([b[3].pop(n, None) if n in b[3] else np.full(b[0], np.nan) for b in blocks])
         self._blocks = [(self.rows, stamps if stamps.size else None, log_times if log_times.size else None, values)] \
             if blocks else []
         return stamps, log_times, values
