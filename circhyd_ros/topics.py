@@ -5,6 +5,8 @@ helpers), the recorder and the rclpy-free report reader all take the names from 
 """
 from __future__ import annotations
 
+import re
+
 #: Elements of ``controller/diagnostics``: the row the control step builds, defined there.
 from .core.control.step import DIAGNOSTIC_FIELDS  # noqa: F401
 
@@ -26,3 +28,17 @@ LOOP_TOPICS = (MEASURED_JOINT_STATES, JOINT_STATES, VALVE_COMMAND, REFERENCE, CO
 #: rad/s^2, Pa, Pa, N*m, m, V) and the A/D reading published on measured_joint_states (rad).
 GROUND_TRUTH_FIELDS = ("stamp_sec", "stamp_nanosec", "angle", "velocity", "acceleration", "pressure_1",
                        "pressure_2", "load_torque", "spool_position", "applied_command", "measured_angle")
+
+
+def normalize_namespace(namespace: str | None) -> str:
+    """``'left_hip'``, ``'/left_hip/'`` -> ``'/left_hip'``; None, ``''``, ``'/'`` -> ``''`` (none).
+
+    ValueError for a name ROS does not accept (a namespace holds ``[A-Za-z0-9_/]``, no ``//``,
+    and no part starts with a digit)."""
+    ns = (namespace or "").strip().strip("/")
+    if not ns:
+        return ""
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*", ns):
+        raise ValueError(f"invalid namespace {namespace!r}: parts of letters, digits and '_', "
+                         "not starting with a digit, separated by '/'")
+    return "/" + ns

@@ -24,6 +24,7 @@ from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.core.metrics import METRIC_ROWS
 from circhyd_ros.core.params import ParameterError
 from circhyd_ros.ros.node_params import experiment_from_files
+from circhyd_ros.topics import normalize_namespace
 
 #: Longest run, in simulated seconds. The run holds its time series in memory, about 1.3 MB per
 #: simulated second (an hour: about 5 GB).
@@ -58,6 +59,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="nonlinear plant (1)-(8) or the reduced model (9)")
     parser.add_argument("--compression", choices=("none", "zstd", "lz4"), default="zstd",
                         help="chunk compression of DIR/run.mcap")
+    parser.add_argument("--namespace", default=None, metavar="NS",
+                        help="ROS engine: namespace of the nodes and topics, e.g. /left_hip (default: none, "
+                        "the standalone graph's names; concurrent runs need distinct ROS_DOMAIN_IDs or namespaces)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.duration) and 0.0 < args.duration <= MAX_DURATION):
@@ -66,6 +70,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--payload-kg must be a non-negative number")
     if args.realtime and args.engine != "ros":
         parser.error("--realtime needs --engine ros")
+    if args.namespace is not None:
+        if args.engine != "ros":
+            parser.error("--namespace needs --engine ros")
+        try:
+            args.namespace = normalize_namespace(args.namespace)
+        except ValueError as exc:
+            parser.error(f"--namespace: {exc}")
     if args.engine == "ros" and args.plant_model != "nonlinear":
         parser.error("--engine ros simulates the nonlinear plant only: use --engine core for --plant-model reduced")
     return args
@@ -159,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from circhyd_ros.ros.graph import run_graph
             result = run_graph(config, realtime=args.realtime, progress=progress, record_dir=args.output,
-                               compression=args.compression, params_files=paths)
+                               compression=args.compression, params_files=paths, namespace=args.namespace)
     except KeyboardInterrupt:
         print("run_experiment: interrupted", file=sys.stderr)
         return 130

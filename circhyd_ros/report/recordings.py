@@ -22,6 +22,10 @@ from .plots import adaptation_figure, comparison_figure, save_png, tracking_figu
 from .series import Recording, RecordingError, recording_metrics, series_from_recording
 
 ADAPTATION_SERIES = ("phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain")
+#: Stretches a long run is cut into for its figures (see :func:`plotted`).
+PLOT_BUCKETS = 4000
+#: The series a report uses (metrics, tracking.png, adaptation.png): read only these.
+REPORT_SERIES = ("reference", "angle", "measured_angle", "x1", "command") + ADAPTATION_SERIES
 CSV_COLUMNS = ("label", "file", "controller", "angle_source", "duration_s", "window_start_s", "samples",
                "samples_missing", "max_abs_error_deg", "rms_error_deg", "iae_deg_s", "rms_u_v", "max_abs_u_v",
                "chattering_v_per_step", "saturation_percent", "phi_hat_1_final", "phi_hat_2_final",
@@ -35,24 +39,56 @@ def has_adaptation(series: Mapping[str, Any]) -> bool:
 
 
 def run_figures(source: str | Path | Mapping[str, Any], output_dir: str | Path, *, namespace: str | None = None,
-                title: str | None = None, reevaluated: bool = False) -> dict[str, Path]:
+                title: str | None = None, reevaluated: bool = False, allow_partial: bool = False) -> dict[str, Path]:
     """Write ``tracking.png`` (Fig. 7) and ``adaptation.png`` (Fig. 8) of one run into ``output_dir``.
 
     ``source`` is a recording (path to an MCAP file) or series named as closed_loop.SERIES.
     ``adaptation.png`` is skipped when the controller diagnostics were not recorded.  Returns
     {"tracking": path, "adaptation": path} for the files written.  Raises RecordingError for an
-    unreadable recording.  ``reevaluated`` draws reevaluate's commands and estimates.
+    unreadable recording (PartialRecordingError for a damaged one, unless ``allow_partial``).
+    ``reevaluated`` draws reevaluate's commands and estimates.
     """
-    series = series_from_recording(source, namespace, reevaluated) if isinstance(source, (str, Path)) else source
+    series = (series_from_recording(source, namespace, reevaluated, allow_partial=allow_partial,
+                                    series=REPORT_SERIES) if isinstance(source, (str, Path)) else source)
     out = Path(output_dir)
     if title is None:
         title = _title(series)
+    series = plotted(series)
     written = {"tracking": save_png(tracking_figure(series, title), out / "tracking.png")}
     if has_adaptation(series):
         written["adaptation"] = save_png(adaptation_figure(series, title and f"{title}\nparameter estimates "
                                                                              f"and proportional gain"),
                                          out / "adaptation.png")
     return written
+
+
+def plotted(series: Mapping[str, Any], buckets: int = PLOT_BUCKETS) -> Mapping[str, Any]:
+    """``series`` with a few points per pixel column: a run longer than ``2 buckets`` samples is
+    cut into ``buckets`` equal stretches, of which only the first and last sample and those where
+    a plotted series (or the tracking error) has its minimum or maximum are kept, so that every
+    curve's envelope is drawn as with all the samples, in a fraction of the memory."""
+    n = len(series["time"])
+    if n <= 2 * buckets:
+        return series
+    width = -(-n // buckets)
+    rows = -(-n // width)
+    keep = np.zeros(rows * width, dtype=bool)
+    keep[::width] = True
+    keep[width - 1::width] = True
+    keep[n - 1] = True
+    angle = next((series[a] for a in ("angle", "measured_angle", "x1") if a in series), None)
+    curves = [series[k] for k in REPORT_SERIES if k in series]
+    if angle is not None and "reference" in series:
+        curves.append(np.asarray(series["reference"], dtype=float) - np.asarray(angle, dtype=float))
+    for values in curves:
+        values = np.asarray(values, dtype=float)
+        for pick, fill in ((np.argmin, np.inf), (np.argmax, -np.inf)):
+            padded = np.full(rows * width, fill)
+            padded[:n] = np.where(np.isnan(values), fill, values)      # NaN is neither extreme
+            keep[np.arange(rows) * width + pick(padded.reshape(rows, width), axis=1)] = True
+    keep = keep[:n]
+    reduced = {k: (v[keep] if isinstance(v, np.ndarray) and v.shape == (n,) else v) for k, v in series.items()}
+    return reduced
 
 
 def _title(series: Mapping[str, Any]) -> str | None:
@@ -152,13 +188,16 @@ def _unique_dirs(paths: Sequence[Path]) -> list[str]:
 
 def report_recording(path: str | Path, output_dir: str | Path, *, label: str | None = None,
                      namespace: str | None = None, valve_limit_v: float | None = None,
-                     window_start: float | None = None, reevaluated: bool = False) -> RecordingReport:
-    """Metrics (metrics.json) and figures of one recording in ``output_dir``."""
+                     window_start: float | None = None, reevaluated: bool = False,
+                     allow_partial: bool = False) -> RecordingReport:
+    """Metrics (metrics.json) and figures of one recording in ``output_dir`` (a damaged one
+    only with ``allow_partial``: metrics.json then lists the damage)."""
     path = Path(path)
-    series = series_from_recording(path, namespace, reevaluated)
+    series = series_from_recording(path, namespace, reevaluated, allow_partial=allow_partial, series=REPORT_SERIES)
     metrics = recording_metrics(series, valve_limit_v, window_start)
     metrics["file"] = str(path)
     metrics["truncated"] = series.truncated
+    metrics["damage"] = list(series.damage)
     metrics["notes"] = list(series.notes)
     metrics["reevaluated"] = reevaluated
     report = RecordingReport(path, label or path.stem, series, metrics)
@@ -185,8 +224,8 @@ def write_comparison(reports: Sequence[RecordingReport], output_dir: str | Path)
 
 def report_recordings(paths: Sequence[str | Path], output_dir: str | Path, *, labels: Sequence[str] | None = None,
                       namespace: str | None = None, valve_limit_v: float | None = None,
-                      window_start: float | None = None,
-                      reevaluated: bool = False) -> tuple[list[RecordingReport], dict[str, Path]]:
+                      window_start: float | None = None, reevaluated: bool = False,
+                      allow_partial: bool = False) -> tuple[list[RecordingReport], dict[str, Path]]:
     """Report every recording (one: into ``output_dir``; several: into ``output_dir/<stem>/`` and a
     comparison in ``output_dir``).  Raises RecordingError at the first unusable file."""
     paths = [Path(p) for p in paths]
@@ -195,7 +234,8 @@ def report_recordings(paths: Sequence[str | Path], output_dir: str | Path, *, la
     out = Path(output_dir)
     dirs = [out] if len(paths) == 1 else [out / d for d in _unique_dirs(paths)]
     reports = [report_recording(p, d, label=None if labels is None else labels[i], namespace=namespace,
-                                valve_limit_v=valve_limit_v, window_start=window_start, reevaluated=reevaluated)
+                                valve_limit_v=valve_limit_v, window_start=window_start, reevaluated=reevaluated,
+                                allow_partial=allow_partial)
                for i, (p, d) in enumerate(zip(paths, dirs))]
     extra = write_comparison(reports, out) if len(reports) > 1 else {}
     return reports, extra
