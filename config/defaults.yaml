@@ -12,6 +12,7 @@
     invalid_command_policy: hold  # What a non-finite valve command (NaN, +-inf) is replaced by: hold = the last valid command, null = 0 V; either way it is counted and does not feed the command watchdog, so a stream of them nulls the valve after command_timeout
     command_timeout: 0.01  # Real time: with no valid valve command for this long the valve goes to null (0 V) until commands return (counted, reported on /diagnostics); checked at every tick [s]
     command_resume_samples: 3  # Real time: after the command watchdog tripped, the valve stays at null until valid commands have answered this many consecutive samples, so that a straggler of a dead controller (a command delivered late, or a burst of queued ones within one sample) does not move it; 1 = the first valid command resumes
+    multiple_writers_policy: 'null'  # With more than one valve_command writer matched and more than one of them writing: null = valve at null (0 V) until only one writes (default: the plant cannot tell which writer is the controller), report = commands obeyed; ERROR on /diagnostics either way
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
       sample_period: 0.001  # Sample period of plant, filter and controller [s]

@@ -570,6 +570,10 @@ class PlantNodeParameters(ParameterGroup):
         "answered this many consecutive samples, so that a straggler of a dead controller (a command "
         "delivered late, or a burst of queued ones within one sample) does not move it; 1 = the first valid "
         "command resumes", "", 1, 1000)
+    multiple_writers_policy: str = quantity(
+        "null", "With more than one valve_command writer matched and more than one of them writing: null = "
+        "valve at null (0 V) until only one writes (default: the plant cannot tell which writer is the "
+        "controller), report = commands obeyed; ERROR on /diagnostics either way", choices=("null", "report"))
     realtime_priority: int = _realtime_priority()
 
 

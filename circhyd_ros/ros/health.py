@@ -274,11 +274,15 @@ class NodeHealth:
         The node's input watchdog, if it has one (its state sets the level: tripped is ERROR).
     extra:
         Called at each report for node-specific key/values (a mapping).
+    problems:
+        Called at each report for node-specific conditions, as (level, text) pairs: each raises
+        the level to its own and leads the message.
     """
 
     def __init__(self, node: Node, *, input_name: str, reasons: Iterable[str], events: Iterable[str] = (),
                  period: float = 1.0, sample_period: float = 1.0e-3, watchdog: Watchdog | None = None,
-                 extra: Callable[[], Mapping[str, object]] | None = None, warn_events: Iterable[str] = ()):
+                 extra: Callable[[], Mapping[str, object]] | None = None, warn_events: Iterable[str] = (),
+                 problems: Callable[[], Iterable[tuple[int, str]]] | None = None):
         self.node = node
         self.input_name = input_name
         self.rejected: dict[str, int] = dict.fromkeys(reasons, 0)
@@ -286,6 +290,7 @@ class NodeHealth:
         self.warn_events = frozenset(warn_events)
         self.watchdog = watchdog
         self.extra = extra
+        self.problems = problems
         self.log = ThrottledLog(node.get_logger())
         self.handled = 0
         self.missed_deadlines = 0
@@ -417,6 +422,10 @@ class NodeHealth:
                 problems.insert(0, f"waiting for {self.input_name}")
         if self.extra is not None:
             values.update(self.extra())
+        if self.problems is not None:
+            for own_level, text in self.problems():
+                level = max(level, own_level)
+                problems.insert(0, text)
         message = "; ".join(problems) if problems else "ok"
         return DiagnosticStatus(level=level, name=self.name, message=message, hardware_id=HARDWARE_ID,
                                 values=[KeyValue(key=k, value=_format(v)) for k, v in values.items()])

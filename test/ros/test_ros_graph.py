@@ -15,7 +15,7 @@ from std_srvs.srv import Trigger
 from circhyd_ros.core.closed_loop import SERIES, ExperimentConfig, default_controller_parameters, simulate
 from circhyd_ros.core.params import FilterParameters, ReferenceParameters, SmcParameters
 from circhyd_ros.ros import interfaces as names
-from circhyd_ros.ros import plant_node
+from circhyd_ros.ros import plant_schedulers
 from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.graph import run_graph
@@ -236,7 +236,7 @@ def _plant_filter_and_a_mute_controller(ros):
 def test_lockstep_autostart_waits_for_the_filter_to_controller_link(ros, monkeypatch):
     """Not only for a valve_command writer: else sample 0 can reach the filter before the
     controller reads joint_states, and wait lockstep_timeout for its answer."""
-    monkeypatch.setattr(plant_node, "CHAIN_WAIT", 60.0)     # so that the test cannot pass on the fallback
+    monkeypatch.setattr(plant_schedulers, "CHAIN_WAIT", 60.0)     # so that the test cannot pass on the fallback
     plant = _plant_filter_and_a_mute_controller(ros)
     ros.spin_for(0.5)
     assert not plant.started and not plant.loop_visible()
@@ -331,7 +331,7 @@ def test_lockstep_start_survives_a_lost_or_late_first_answer(ros, first_answer):
 
 def test_lockstep_autostart_starts_without_the_link_after_chain_wait(ros, monkeypatch):
     """A joint_states remapped where the plant cannot see it must not keep the loop from starting."""
-    monkeypatch.setattr(plant_node, "CHAIN_WAIT", 0.4)
+    monkeypatch.setattr(plant_schedulers, "CHAIN_WAIT", 0.4)
     plant = _plant_filter_and_a_mute_controller(ros)
     connected_at = time.monotonic()
     assert ros.spin_until(lambda: plant.started, 5.0)

@@ -31,8 +31,9 @@ from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.health import StampSequence, ThrottledLog, Watchdog, status_values
 from circhyd_ros.ros.node_parameters import DEFAULT_JOINT_NAME, ControllerNodeParameters
-from circhyd_ros.ros import plant_node
-from circhyd_ros.ros.plant_node import LoopStatistics, PlantSimulator, SampleWindow
+from circhyd_ros.ros import plant_schedulers
+from circhyd_ros.ros.plant_node import PlantSimulator
+from circhyd_ros.ros.plant_step import LoopStatistics, SampleWindow
 
 JOINT = DEFAULT_JOINT_NAME
 MS = 1_000_000
@@ -546,10 +547,10 @@ def test_plant_second_command_within_a_sample_acts_from_the_start_of_the_next(ro
 def test_lockstep_timeout_changed_live_changes_how_often_it_is_checked(ros):
     plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[Parameter("lockstep", value=True)])
     plant.start()
-    assert plant._watchdog.timer_period_ns == 50_000_000          # min(50 ms, lockstep_timeout / 4), 1 s
+    assert plant.scheduler.timer.timer_period_ns == 50_000_000          # min(50 ms, lockstep_timeout / 4), 1 s
     assert all(r.successful for r in ros.set_parameters(plant, lockstep_timeout=0.02))
     assert ros.spin_until(lambda: plant._local.lockstep_timeout == 0.02, 2.0)   # taken while it waits
-    assert plant._watchdog.timer_period_ns == 5_000_000
+    assert plant.scheduler.timer.timer_period_ns == 5_000_000
 
 
 # -- /diagnostics ------------------------------------------------------------------------------
@@ -897,7 +898,7 @@ def test_realtime_plant_simulates_the_ticks_a_stall_skips(ros):
     _stall(ros, 0.06)
     assert ros.spin_until(lambda: plant.stats.skipped >= 50, 5.0)
     ros.spin_for(0.1)
-    due = (time.monotonic_ns() - plant._tick_1_ns) / 1e6 + 1.0       # samples since sample 0, by the wall
+    due = (time.monotonic_ns() - plant.scheduler.tick_1_ns) / 1e6 + 1.0       # samples since sample 0, by the wall
     assert abs(plant.sample_index - due) <= 10        # without the catch-up: about 60 behind
     assert plant._plant.time == pytest.approx(plant.sample_index * 1e-3, abs=1.5e-3)
     assert plant.stats.samples + plant.stats.skipped == plant.sample_index + 1 and plant.stats.paused == 0
@@ -907,7 +908,7 @@ def test_realtime_plant_simulates_the_ticks_a_stall_skips(ros):
 
 
 def test_realtime_plant_pauses_the_physics_beyond_max_catch_up(ros, monkeypatch):
-    monkeypatch.setattr(plant_node, "MAX_CATCH_UP", 0.01)           # 10 samples at most
+    monkeypatch.setattr(plant_schedulers, "MAX_CATCH_UP", 0.01)           # 10 samples at most
     plant = ros.add(PlantSimulator)
     assert ros.spin_until(lambda: plant.sample_index >= 50, 10.0)
     paused = plant.stats.paused
