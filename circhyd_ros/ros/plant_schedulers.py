@@ -93,8 +93,12 @@ class RealTimeScheduler:
         return u
 
     def answer(self, u: float, now: int) -> None:
-        """Integrate the sample now that its input is known; the next tick only publishes."""
+        """Integrate the sample now that its input is known (the valve switched at its arrival, or
+        earlier at a watchdog trip within the sample); the next tick only publishes."""
         delay = min(max((now - self.sample_ns) * 1e-9, 0.0), self.node.sample_period)
+        null_delay = self.guard.null_delay(self.sample_ns, self.step.period_ns)
+        if null_delay is not None:
+            delay = min(delay, null_delay)
         self.step.advance(u, delay)
 
     # -- ticks ------------------------------------------------------------------------------

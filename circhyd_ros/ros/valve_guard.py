@@ -54,12 +54,13 @@ class CommandWatchdogThread:
 
     def null_delay(self, sample_ns: int, period_ns: int) -> float | None:
         """For a sample starting at ``sample_ns`` run without its command: seconds into it at
-        which the valve is at null (0 if before), or None if the watchdog has not tripped."""
+        which the valve goes to null (0 if before), or None if the watchdog has not tripped by
+        the sample's end."""
         with self.lock:
             at = self.nulled_at_ns
-        if at is None:
+        if at is None or at >= sample_ns + period_ns:
             return None
-        return min(max(at - sample_ns, 0), period_ns) * 1e-9
+        return max(at - sample_ns, 0) * 1e-9
 
     def take_trip(self) -> bool:
         """True once per trip: the executor logs it (logging stays off the watchdog thread)."""
