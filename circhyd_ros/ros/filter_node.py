@@ -1,38 +1,13 @@
 """``angle_filter``: the "stable filter and differential" between the A/D reading and the controller.
 
 Subscribes ``measured_joint_states`` and, for each accepted reading of ``joint_name``, publishes
-``joint_states`` with the same stamp and joint name: position = x1 (rad), velocity = x2 (rad/s)
-and **effort = x3, the acceleration estimate in rad/s^2 (not a torque)**, so that one stamp covers
-all three; consumers that only read position and velocity are unaffected.
-
-The loop's messages travel as serialized bytes (``raw=True``, encoded and decoded by
-:mod:`.cdr`): on the wire they are ordinary JointState messages.
-
-Bad input (each kind counted as ``rejected.<reason>`` on ``/diagnostics`` and in
-:attr:`AngleFilter.health`, warnings throttled to one line per kind and second; a dropped
-reading publishes nothing):
-
-* bytes that are not a JointState: dropped (``malformed``);
-* no ``joint_name`` in ``name``: dropped (``joint_missing``);
-* ``position`` not one value per name, or ``velocity``/``effort`` neither empty nor one per name:
-  dropped (``arrays_mismatched``);
-* non-finite position: dropped (``non_finite``); a position outside [``position_min``,
-  ``position_max``] (default the sensor's range, +-pi): dropped as implausible (``out_of_range``);
-* the very bytes of the last accepted reading again (a re-send: the lock-step plant re-sends
-  sample 0 until the loop answers it): the same estimate is published again, nothing is updated
-  (``resends_answered``);
-* another stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``);
-* stamp before the last accepted one: dropped (``stamp_backwards``), unless more than
-  ``max_missed_samples`` consecutive readings are: the source restarted, the estimator is
-  re-initialised from that reading (``reinit_restart``);
-* a gap of up to ``max_missed_samples`` missed samples is bridged: the missed readings are
-  interpolated linearly so that the estimator advances once per sample (``samples_filled``);
-  a longer gap re-initialises the estimator (``reinit_gap``: angle from the reading, rates 0);
-* an estimate that is not finite (a finite but absurd reading can overflow the filter) is not
-  published; the estimator restarts from the next reading (``rejected.estimate_non_finite``);
-* any exception in the handler is caught, counted (``internal_error``) and the estimator reset.
-
-Nothing non-finite is ever published on ``joint_states``.
+``joint_states`` with the same stamp: position = x1 (rad), velocity = x2 (rad/s) and **effort =
+x3, the acceleration estimate in rad/s^2 (not a torque)**, so that one stamp covers all three.
+Both travel as serialized bytes (:mod:`.cdr`). Bad readings (malformed, wrong joint, mismatched
+arrays, non-finite or out of range, repeated or backwards stamps) are dropped and counted as
+``rejected.<reason>``; a byte-identical re-send gets the same estimate again; gaps up to
+``max_missed_samples`` are bridged, longer ones and restarts re-initialise the estimator. Nothing
+non-finite is ever published. The full list: ``docs/protocol.md`` ("angle_filter").
 """
 from __future__ import annotations
 
