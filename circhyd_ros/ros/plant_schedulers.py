@@ -140,6 +140,7 @@ class RealTimeScheduler:
             self.resume_streak = 0
             stats.late += 1
             node.health.missed_deadlines += 1
+            node.writers.late_sample()
             self._run_held(self.sample_ns)
         skipped = max(due - step.k - 1, 0)          # ticks the timer skipped: the process stalled
         if step.max_samples is not None:

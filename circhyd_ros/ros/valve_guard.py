@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from typing import Callable
 
 from .health import Watchdog, steady_ns
@@ -14,6 +15,11 @@ from .health import Watchdog, steady_ns
 #: Seconds a second matched valve_command writer must stay silent (no command beyond one per
 #: sample) before it is taken for a dead one still within its participant's lease.
 SILENT_WRITER_TIME = 0.5
+#: Most late samples whose answers may still come (the writer's and the plant's reader queues,
+#: keep-last 10 each), and for how long (s): a command beyond one per sample within that time of
+#: a late sample is taken for its late answer, not for a second writer.
+MAX_LATE_CREDIT = 20
+LATE_CREDIT_TIME = 0.02
 #: Shortest wait of the watchdog thread between two checks (s).
 MIN_CHECK_PERIOD = 0.2e-3
 
@@ -107,8 +113,10 @@ class WriterGuard:
 
     The count of matched writers comes from the subscription's matched events; rclpy's message
     info carries no publisher GID, so a command cannot be traced to its writer. With more than
-    one writer matched, a command beyond one per sample is the evidence that more than one
-    writes: it begins a conflict, and every further one prolongs it; it ends after
+    one writer matched, a command beyond one per sample that no late sample explains (a late
+    answer makes the next sample's answer come second; :meth:`late_sample` counts them, up to
+    :data:`MAX_LATE_CREDIT` within :data:`LATE_CREDIT_TIME`) is the evidence that more than one writes: it begins a conflict,
+    and every further command beyond one per sample prolongs it; it ends after
     :data:`SILENT_WRITER_TIME` s without one, or when the count drops to one. A matched writer
     that sends nothing (a killed one stays matched until its participant's lease expires, 20 s
     with Fast DDS defaults) makes no conflict.
@@ -120,6 +128,11 @@ class WriterGuard:
         self._silent_ns = round(silent_time * 1e9)
         self._now_ns = now_ns
         self._evidence_ns: int | None = None   # the last command beyond one per sample, in a conflict
+        self._late_ns: deque[int] = deque(maxlen=MAX_LATE_CREDIT)   # late samples, answers may come
+
+    def late_sample(self, now: int | None = None) -> None:
+        """A sample ran without its answer (which may come in the next one)."""
+        self._late_ns.append(self._now_ns() if now is None else now)
 
     def matched(self, count: int) -> None:
         """The subscription's matched writers changed to ``count``."""
@@ -131,8 +144,16 @@ class WriterGuard:
         """A command beyond one per sample; True if it begins a conflict."""
         if self.writers <= 1:
             return False
+        now = self._now_ns() if now is None else now
         begins = not self.check(now)
-        self._evidence_ns = self._now_ns() if now is None else now
+        if begins:
+            late = self._late_ns
+            while late and now - late[0] > LATE_CREDIT_TIME * 1e9:
+                late.popleft()
+            if late:
+                late.popleft()                 # the answer after a late one
+                return False
+        self._evidence_ns = now
         self.conflicts += begins
         return begins
 

@@ -75,7 +75,9 @@ def test_watchdog_thread_nulls_the_valve_while_the_executor_is_stalled(ros, how)
     # where the valve went to null: the first sample that switches to 0 V before its end
     first = next(i for i, (_, u, d) in enumerate(stalled) if u == 0.0 and d < 1e-3)
     null_ns = stalled[first][0] + round(stalled[first][2] * 1e9)
-    assert all(u == 0.0 and d == 0.0 for _, u, d in stalled[first + 1:]), "null until the commands came back"
+    assert all(u == 0.0 and d == 0.0 for _, u, d in stalled[first + 1:]), \
+        ("null until the commands came back", [x for x in stalled[first + 1:] if x[1:] != (0.0, 0.0)][:5],
+         note, stalled[first])
     assert all(u == 2.0 or d == 1e-3 for _, u, d in stalled[:first]), "the held command before the trip"
     # the trip comes at command_timeout after the last command the stalled executor delivered
     # (plus the thread's wake-up: the interpreter switches threads every 5 ms under a busy callback)
@@ -121,6 +123,15 @@ def test_writer_guard_needs_a_second_writer_that_writes():
     guard.extra_command()
     guard.matched(1)
     assert not guard.check()
+    guard.matched(2)
+    now[0] = 1_000_000_000
+    guard.late_sample()
+    assert not guard.extra_command() and not guard.check()     # the answer after a late one
+    assert guard.extra_command() and guard.check()             # one more: a second writer
+    now[0] = 2_000_000_000
+    guard.late_sample()
+    now[0] = 2_021_000_000
+    assert guard.extra_command()                               # that late one is too old to explain it
 
 
 def _loop(ros, **plant_params):
@@ -152,7 +163,8 @@ def test_rogue_writer_at_10_v_2_khz_beside_the_controller(ros, policy):
     if policy == "report":
         assert tens > 100                                         # obeyed: the joint is driven
         return
-    assert tens <= 2, f"{tens} samples at the rogue's 10 V"       # at most the samples before the evidence
+    # at most the samples before the evidence (more under load: extras after late samples)
+    assert tens <= 10, f"{tens} samples at the rogue's 10 V"
     assert plant.health.rejected["multiple_writers"] > 500                    # of about 3000
     assert abs(plant._state.angle - angle_before) < math.radians(3.0)
     assert samples[-1][1] == 0.0

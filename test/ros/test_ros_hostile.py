@@ -419,8 +419,9 @@ def test_warnings_are_throttled_never_one_per_sample(ros):
 # -- plant_sim ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("policy, expected", [("hold", 0.3), ("null", 0.0)])
 def test_plant_replaces_non_finite_commands_per_policy_and_clamps(ros, policy, expected):
-    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
-        Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0)])
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[   # no watchdog trip meanwhile
+        Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0),
+        Parameter("command_timeout", value=5.0)])
     plant.start()
     plant._on_command(wire(Float64(data=0.3)))
     for bad in (math.nan, math.inf, -math.inf):
@@ -471,10 +472,11 @@ def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
         plant._on_command(wire(Float64(data=math.nan)))   # invalid commands do not feed the watchdog
         time.sleep(0.004)
         plant._on_tick()
-    time.sleep(0.012)
-    plant._on_tick()                                # a late tick first gives the commands a chance
+    time.sleep(0.012)                               # the watchdog thread trips meanwhile
+    assert plant.command_watchdog.tripped
+    plant._on_command(wire(Float64(data=math.nan)))  # answered at null now, whatever the policy
+    assert plant._command == 0.0 and plant._state.applied_command == 0.0
     plant._on_tick()
-    assert plant.command_watchdog.tripped and plant._command == 0.0
     plant._on_tick()
     assert plant._state.applied_command == 0.0      # the joint holds
     assert plant.health.status().level == DiagnosticStatus.ERROR
