@@ -261,13 +261,13 @@ class PlantSimulator(LogsFinalCounters, Node):
         started = self.health.begin()
         self._apply_changes()         # all at once, before anything of this input reads a parameter
         step = self.step
-        if not step.awaiting and self.writers.extra_command(now):   # a second one within a sample
-            self._report_conflict()
         try:
             u, why = cdr.decode_float64(data), ""
         except cdr.MalformedMessage as exc:
             u, why = None, str(exc)
         valid = u is not None and math.isfinite(u)
+        if not step.awaiting and self.writers.extra_command(math.nan if u is None else u, now):
+            self._report_conflict()   # a second command within a sample, from a second writer
         u = self._valid_command(u, why)
         if self._writer_conflict(now):
             self.health.reject("multiple_writers", f"{self.writers.writers} writers: valve command {u:g} V "

@@ -140,19 +140,20 @@ class WriterGuard:
         if count <= 1:
             self._evidence_ns = None
 
-    def extra_command(self, now: int | None = None) -> bool:
-        """A command beyond one per sample; True if it begins a conflict."""
-        if self.writers <= 1:
+    def extra_command(self, u: float, now: int | None = None) -> bool:
+        """A command ``u`` beyond one per sample; True if it begins a conflict. A null command
+        (the controller's own estimate watchdog sends them between answers) and the answer after
+        a late sample are no evidence."""
+        if self.writers <= 1 or u == 0.0:
             return False
         now = self._now_ns() if now is None else now
+        late = self._late_ns
+        while late and now - late[0] > LATE_CREDIT_TIME * 1e9:
+            late.popleft()
+        if late:
+            late.popleft()                     # the answer after a late one
+            return False
         begins = not self.check(now)
-        if begins:
-            late = self._late_ns
-            while late and now - late[0] > LATE_CREDIT_TIME * 1e9:
-                late.popleft()
-            if late:
-                late.popleft()                 # the answer after a late one
-                return False
         self._evidence_ns = now
         self.conflicts += begins
         return begins

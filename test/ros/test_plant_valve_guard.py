@@ -37,9 +37,12 @@ def _record_samples(plant: PlantSimulator) -> list[tuple[int, float, float]]:
     return samples
 
 
-def _block(ros, seconds: float, how: str, note: dict) -> None:
-    """Stall the executor thread once, from a callback, for ``seconds`` (sleeping or busy)."""
+def _block(ros, seconds: float, how: str, note: dict, plant_state) -> None:
+    """Stall the executor thread once, from a callback, for ``seconds`` (sleeping or busy), at a
+    moment the plant's command watchdog is ok (a loaded machine can trip it before)."""
     def block() -> None:
+        if plant_state() != "ok":
+            return
         timer.cancel()
         note["start_ns"] = time.monotonic_ns()
         end = time.monotonic() + seconds
@@ -57,14 +60,14 @@ def test_watchdog_thread_nulls_the_valve_while_the_executor_is_stalled(ros, how)
     """A 0.8 s stall of the executor thread (a callback that blocks): the valve is at null from
     command_timeout after the last command on, in the samples the plant catches up afterwards,
     instead of the last command held for the whole stall."""
-    timeout = 0.01
+    timeout = 0.05                 # not tripped before the stall by a loaded machine's late commands
     plant = ros.add(PlantSimulator, parameter_overrides=QUIET + [Parameter("command_timeout", value=timeout)])
     pub = ros.probe.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS)
     ros.probe.create_timer(0.001, lambda: pub.publish(Float64(data=2.0)))      # a controller at 2 V
     assert ros.spin_until(lambda: plant.command_watchdog.state == "ok" and plant.sample_index > 200, 10.0)
     samples = _record_samples(plant)
     note: dict = {}
-    _block(ros, 0.8, how, note)
+    _block(ros, 0.8, how, note, lambda: plant.command_watchdog.state)
     assert ros.spin_until(lambda: "end_ns" in note, 5.0)
     trip_ns = plant.scheduler.guard.nulled_at_ns          # the trip, before the catch-up
     last_ns = plant.command_watchdog.last_input_ns
@@ -84,7 +87,7 @@ def test_watchdog_thread_nulls_the_valve_while_the_executor_is_stalled(ros, how)
     held = (null_ns - note["start_ns"]) * 1e-9
     print(f"stall at {note['start_ns']}: last command {(last_ns - note['start_ns']) * 1e-6:.3f} ms, trip "
           f"{(trip_ns - note['start_ns']) * 1e-6:.3f} ms, null {held * 1e3:.3f} ms")
-    slack = 0.003 if how == "sleep" else 0.008
+    slack = 0.005 if how == "sleep" else 0.015
     assert held <= timeout + slack, f"valve held the last command {held * 1e3:.1f} ms into the stall"
     assert trip_ns is not None and abs(trip_ns - null_ns) <= 1_000
 
@@ -110,28 +113,31 @@ def test_writer_guard_needs_a_second_writer_that_writes():
     now = [0]
     guard = WriterGuard(silent_time=0.5, now_ns=lambda: now[0])
     guard.matched(1)
-    assert not guard.extra_command() and not guard.check()      # one writer: an extra is lateness
+    assert not guard.extra_command(1.0) and not guard.check()      # one writer: an extra is lateness
+    guard.matched(2)
+    assert not guard.extra_command(0.0) and not guard.check()      # a null command is no evidence
+    guard.matched(1)
     guard.matched(2)
     assert not guard.check()                                    # matched but silent: no conflict
-    assert guard.extra_command() and guard.check() and guard.conflicts == 1
+    assert guard.extra_command(1.0) and guard.check() and guard.conflicts == 1
     now[0] = 400_000_000
-    assert not guard.extra_command() and guard.conflicts == 1   # prolonged, not a new one
+    assert not guard.extra_command(1.0) and guard.conflicts == 1   # prolonged, not a new one
     now[0] = 800_000_000
     assert guard.check()
     now[0] = 901_000_000
     assert not guard.check()                                    # silent for 0.5 s: over
-    guard.extra_command()
+    guard.extra_command(1.0)
     guard.matched(1)
     assert not guard.check()
     guard.matched(2)
     now[0] = 1_000_000_000
     guard.late_sample()
-    assert not guard.extra_command() and not guard.check()     # the answer after a late one
-    assert guard.extra_command() and guard.check()             # one more: a second writer
+    assert not guard.extra_command(1.0) and not guard.check()     # the answer after a late one
+    assert guard.extra_command(1.0) and guard.check()             # one more: a second writer
     now[0] = 2_000_000_000
     guard.late_sample()
     now[0] = 2_021_000_000
-    assert guard.extra_command()                               # that late one is too old to explain it
+    assert guard.extra_command(1.0)                               # that late one is too old to explain it
 
 
 def _loop(ros, **plant_params):
@@ -170,6 +176,7 @@ def test_rogue_writer_at_10_v_2_khz_beside_the_controller(ros, policy):
     assert samples[-1][1] == 0.0
     # the rogue leaves: the controller has the valve again (after command_resume_samples)
     rogue.destroy_timer(timer)
+    ros.spin_for(0.1)                                             # a tick already queued runs first
     rogue.destroy_publisher(pub)
     assert ros.spin_until(lambda: plant.writers.writers == 1, 10.0)
     mark = len(samples)

@@ -344,7 +344,10 @@ def _wait_flowing(ros, graph: Graph, probe: Probe, commands: int = 300) -> None:
         and int(probe.value("controller", "subscribers") or 0) >= 3
         and int(probe.value("plant_sim", "subscribers") or 0) >= 2), 30.0)
     assert graph.alive(), {r: graph.output(r)[-2000:] for r in graph.procs}
-    assert ok, f"{len(probe.commands)} commands; diagnostics from {sorted(probe.status)}"
+    assert ok, (f"{len(probe.commands)} commands; diagnostics from {sorted(probe.status)}: "
+                + "; ".join(f"{n}: {probe.value(n, k)!r}" for n, k in (
+                    ("controller", "watchdog"), ("plant_sim", "watchdog"), ("controller", "subscribers"),
+                    ("plant_sim", "subscribers"), ("plant_sim", "writer_conflicts"))))
 
 
 # -- kill the filter ------------------------------------------------------------------------
