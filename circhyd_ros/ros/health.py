@@ -316,7 +316,11 @@ class NodeHealth:
         return sum(self.rejected.values())
 
     def reject(self, reason: str, detail: str, level: str = "warning") -> None:
-        """Count a rejected input of kind ``reason`` and log it (throttled)."""
+        """Count a rejected input of kind ``reason`` and log it (throttled). Nothing once the
+        node's context is down: what failed then is the middleware under a node shutting down
+        (its publish), not the input."""
+        if not self.node.context.ok():
+            return
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
         n = self.rejected[reason]
         getattr(self.log, level)(reason, f"{self.input_name}: {detail} [rejected.{reason}: {n} so far]")

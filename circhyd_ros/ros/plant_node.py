@@ -191,7 +191,9 @@ class PlantSimulator(LogsFinalCounters, Node):
         self.scheduler.start(now)
 
     def destroy_node(self) -> None:
-        self.scheduler.stop()
+        scheduler = getattr(self, "scheduler", None)     # None if the constructor failed before it
+        if scheduler is not None:
+            scheduler.stop()
         super().destroy_node()
 
     # -- loop ----------------------------------------------------------------------------

@@ -4,7 +4,9 @@ Facts about this rclpy (Jazzy) that shape the helpers: ``rclpy.experimental.Even
 much faster than the classic executors but its ``spin*()`` calls without a timeout never run a
 callback (nor see Ctrl-C), and the classic executors' ``spin_until_future_complete`` leaks on long
 runs; so everything here spins with finite timeouts: :func:`spin_for` (the loops) and
-:func:`spin_until` (waits on a predicate).
+:func:`spin_until` (waits on a predicate). A node executable handles SIGINT and SIGTERM itself
+(:class:`StopSignals`): the loops end between two callbacks, and the context goes down only after
+the node is destroyed, so that no callback ever publishes on a shut-down context.
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ from rclpy.executors import (Executor, ExternalShutdownException, MultiThreadedE
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from ..core.params import ParameterError
@@ -35,7 +38,7 @@ from ..core.params import ParameterError
 EXECUTORS = ("events", "single", "multi")
 
 #: What this rclpy's EventsExecutor raises from spin_once when a KeyboardInterrupt hits while it
-#: converts an event's argument to Python: a Ctrl-C, exit 0 (see :class:`SigintFlag`).
+#: converts an event's argument to Python: a Ctrl-C, exit 0 (see :class:`StopSignals`).
 SHUTDOWN_RACE = "Unable to convert call argument"
 
 #: What rclpy raises when creating an entity on a context that has been shut down.
@@ -71,6 +74,7 @@ def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float
     the loop itself (see :func:`spin_for`)."""
     deadline = time.monotonic() + timeout
     while not predicate():
+        stop_if_signalled()
         remaining = deadline - time.monotonic()
         if remaining <= 0.0:
             return predicate()
@@ -92,6 +96,7 @@ def spin_for(executor: Executor, seconds: float, until: Future | None = None) ->
     ``until`` when it completes. The classic executors, whose
     ``spin_until_future_complete`` leaks over long runs, get a ``spin_once`` deadline loop.
     """
+    stop_if_signalled()
     if until is not None and until.done():
         return True
     nodes = list(executor.get_nodes()) if is_events_executor(executor) else []
@@ -116,9 +121,11 @@ def spin_for(executor: Executor, seconds: float, until: Future | None = None) ->
             nodes[0].destroy_timer(timer)
             if until is not None:
                 until.remove_done_callback(end)
+        stop_if_signalled()
         return until is not None and until.done()
     deadline = time.monotonic() + seconds
     while until is None or not until.done():
+        stop_if_signalled()
         remaining = deadline - time.monotonic()
         if remaining <= 0.0:
             break
@@ -185,40 +192,60 @@ def parameter_value(node: Node, name: str):
         return None
 
 
-class SigintFlag:
-    """Python's SIGINT handler while a node runs: it records that SIGINT arrived, and no more.
+class StopSignals:
+    """SIGINT and SIGTERM while a node executable runs: recorded, and acted on between callbacks.
 
-    Installed before ``rclpy.init``, whose own handler shuts the context down and then chains
-    to it; the loops end when the context is down. Raising KeyboardInterrupt as Python's
-    default handler does would hit whatever Python code runs at that instant: a callback half
-    way, a ``Future.__del__`` (which prints an "Exception ignored" traceback and swallows it),
-    or the EventsExecutor converting an event's argument, where it surfaces as the
-    :data:`SHUTDOWN_RACE` error before the context is down (about once in 8-20 SIGINTs)."""
+    rclpy's own handlers (disabled by :func:`run_node`) shut the context down inside the signal
+    handler, wherever the process is: a callback half way then publishes on a shut-down context
+    (a ``[FATAL] Exception in ... callback`` line from the EventsExecutor, a spurious
+    ``rejected.internal_error``), and Python's default SIGINT handler raises KeyboardInterrupt into
+    whatever code runs (a ``Future.__del__``, the EventsExecutor converting an event's argument:
+    the :data:`SHUTDOWN_RACE` error). This handler only records the signal; the spin helpers
+    (:func:`stop_if_signalled`, between callbacks, at least every :data:`SPIN_SLICE` s) then raise
+    ExternalShutdownException, and :func:`run_node` tears down with the context still valid."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self) -> None:
-        self.received = False
-        self._previous = None
+        self.received: int | None = None
+        self._previous: dict[int, object] = {}
 
     def __call__(self, signum, frame) -> None:
-        self.received = True
+        self.received = signum
 
-    def __enter__(self) -> SigintFlag:
+    def __enter__(self) -> StopSignals:
+        global _stop_signals
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self)
+            self._previous = {sig: signal.signal(sig, self) for sig in self.SIGNALS}
+            _stop_signals = self
         return self
 
     def __exit__(self, *exc_info) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        global _stop_signals
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
+        self._previous = {}
+        if _stop_signals is self:
+            _stop_signals = None
 
     def explains(self, exc: BaseException) -> bool:
-        """Whether ``exc`` is how this rclpy reports a Ctrl-C (or shutdown) during dispatch: a
-        callback that ran on after the context went down (its publish fails), or the race above."""
+        """Whether ``exc`` is how this rclpy reports a shutdown during dispatch: a callback that ran
+        on after the context went down (its publish fails), or the race above."""
         if isinstance(exc, RCLError) and not rclpy.ok():
             return True
         return isinstance(exc, RuntimeError) and SHUTDOWN_RACE in str(exc) and (
-            self.received or not rclpy.ok())
+            self.received is not None or not rclpy.ok())
+
+
+#: The handler of the node executable running in this process, if any.
+_stop_signals: StopSignals | None = None
+
+
+def stop_if_signalled() -> None:
+    """Raise ExternalShutdownException if SIGINT or SIGTERM came (outside any callback: the
+    spin helpers call it between slices)."""
+    if _stop_signals is not None and _stop_signals.received is not None:
+        raise ExternalShutdownException()
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
@@ -234,12 +261,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
     ``finish(node)`` runs (a non-zero result replaces the code), then the node is destroyed.
     """
     status = 0
-    with SigintFlag() as sigint:
-        rclpy.init(args=args)
+    with StopSignals() as signals:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = None
         executor = None
         try:
-            if sigint.received:        # before rclpy's handler was there to shut the context down
+            if signals.received is not None:
                 return 0
             try:
                 node = factory()
@@ -256,7 +283,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except RuntimeError as exc:
-            if not sigint.explains(exc):
+            if not signals.explains(exc):
                 raise
         finally:
             if node is not None and finish is not None:

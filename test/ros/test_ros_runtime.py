@@ -27,12 +27,12 @@ SCRIPT = textwrap.dedent("""
 
     if CASE == "explains":                     # with the context still up, as in the race
         import rclpy
-        from circhyd_ros.ros.runtime import SigintFlag
+        from circhyd_ros.ros.runtime import StopSignals
         rclpy.init()
         race = RuntimeError(SHUTDOWN_RACE + " '0' to Python object")
-        flag = SigintFlag()
+        flag = StopSignals()
         verdicts = [flag.explains(race)]
-        flag.received = True
+        flag.received = signal.SIGINT
         verdicts += [flag.explains(race), flag.explains(RuntimeError("other")), rclpy.ok()]
         from circhyd_ros.ros.runtime import RCLError
         verdicts.append(flag.explains(RCLError("publisher's context is invalid")))   # context up: real
@@ -42,14 +42,15 @@ SCRIPT = textwrap.dedent("""
         sys.exit(0)
 
     def body(node, executor):
-        if CASE == "late_callback":              # SIGINT, then a callback publishes on the dead context
+        if CASE in ("late_callback", "sigterm"):  # a signal, then a callback publishes, then a spin
+            from circhyd_ros.ros.runtime import spin_for
             pub = node.create_publisher(Float64, "late", 10)
-            os.kill(os.getpid(), signal.SIGINT)
-            deadline = time.monotonic() + 10.0
-            while node.context.ok() and time.monotonic() < deadline:
-                time.sleep(0.01)                 # not interrupted: the handler only records SIGINT
-            print("slept through SIGINT", flush=True)
-            pub.publish(Float64())
+            os.kill(os.getpid(), signal.SIGINT if CASE == "late_callback" else signal.SIGTERM)
+            time.sleep(0.2)                      # not interrupted: the handler only records the signal
+            print("slept through the signal, context up:", node.context.ok(), flush=True)
+            pub.publish(Float64())               # the context stays up until the node is destroyed
+            spin_for(executor, 10.0)             # the loop ends here, between callbacks
+            print("not reached", flush=True)
         if CASE == "real_error":
             raise RuntimeError(SHUTDOWN_RACE + " '0' to Python object")
         if CASE == "exit_code":
@@ -69,11 +70,16 @@ def _run(case: str) -> subprocess.CompletedProcess:
                           text=True, timeout=60)
 
 
-def test_a_callback_after_ctrl_c_publishing_on_the_shut_down_context_is_a_clean_exit():
-    done = _run("late_callback")
+@pytest.mark.parametrize("case", ["late_callback", "sigterm"])
+def test_a_signal_ends_the_loop_between_callbacks_with_the_context_still_up(case):
+    """SIGINT or SIGTERM: a callback running meanwhile still publishes on a valid context (none
+    of rclpy's handlers shut it down under it); the next spin ends the loop; a clean exit."""
+    started = time.monotonic()
+    done = _run(case)
     assert done.returncode == 0, done.stderr
-    assert "slept through SIGINT" in done.stdout and "finish ran" in done.stdout
-    assert "Traceback" not in done.stderr, done.stderr
+    assert "slept through the signal, context up: True" in done.stdout and "finish ran" in done.stdout
+    assert "not reached" not in done.stdout and time.monotonic() - started < 8.0
+    assert "Traceback" not in done.stderr and "FATAL" not in done.stderr, done.stderr
 
 
 def test_the_race_error_counts_as_ctrl_c_only_after_a_sigint_while_the_context_is_up():
