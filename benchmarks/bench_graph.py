@@ -109,12 +109,14 @@ class TimedPlant(PlantSimulator):
         self.published_ns: list[int] = []
         self.arrived_ns: list[int] = []
         super().__init__(**kwargs)
+        publish = self.step.publish
 
-    def _publish_sample(self) -> None:
-        before = self.stats.samples
-        super()._publish_sample()
-        if self.stats.samples != before:
-            self.published_ns.append(self._published_ns)
+        def timed_publish() -> None:
+            before = self.stats.samples
+            publish()
+            if self.stats.samples != before:
+                self.published_ns.append(self.step.published_ns)
+        self.step.publish = timed_publish
 
     def _on_command(self, data: bytes) -> None:
         if self.started:

@@ -42,6 +42,7 @@ from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
 from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402
 from circhyd_ros.ros.parameters import NodeParameters  # noqa: E402
 from circhyd_ros.ros.plant_node import PlantSimulator  # noqa: E402
+from circhyd_ros.ros.plant_step import PlantStep  # noqa: E402
 
 
 def _laws(cls: type = Controller) -> list[type]:
@@ -55,7 +56,7 @@ LAW = "control law (eq 25 for afsmc)"
 CALLBACKS = (
     (PlantSimulator, "_on_command", "plant_sim: valve_command callback", 0),
     (NonlinearPlant, "step", PHYSICS, 1),
-    (PlantSimulator, "_publish_sample", "sensor read, encode, publish the next sample", 1),
+    (PlantStep, "publish", "sensor read, encode, publish the next sample", 1),
     (AngleFilter, "_on_measurement", "angle_filter: measured_joint_states callback", 0),
     (ControllerNode, "_on_state", "controller: joint_states callback", 0),
     *((cls, "update", LAW, 1) for cls in _laws() if "update" in vars(cls)),
