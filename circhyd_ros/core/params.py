@@ -564,7 +564,8 @@ class PlantNodeParameters(ParameterGroup):
         "nulls the valve after command_timeout", choices=("hold", "null"))
     command_timeout: float = quantity(
         0.01, "Real time: with no valid valve command for this long the valve goes to null (0 V) until "
-        "commands return (counted, reported on /diagnostics); checked at every tick", "s", 1.0e-3, 60.0)
+        "commands return (counted, reported on /diagnostics); checked on a thread of its own, not the "
+        "executor's", "s", 1.0e-3, 60.0)
     command_resume_samples: int = quantity(
         3, "Real time: after the command watchdog tripped, the valve stays at null until valid commands have "
         "answered this many consecutive samples, so that a straggler of a dead controller (a command "
