@@ -76,12 +76,17 @@ class PlantNodeParameters(ParameterGroup):
         "nulls the valve after command_timeout", choices=("hold", "null"))
     command_timeout: float = quantity(
         0.01, "Real time: with no valid valve command for this long the valve goes to null (0 V) until "
-        "commands return (counted, reported on /diagnostics); checked at every tick", "s", 1.0e-3, 60.0)
+        "commands return (counted, reported on /diagnostics); checked on a thread of its own, not the "
+        "executor's", "s", 1.0e-3, 60.0)
     command_resume_samples: int = quantity(
         3, "Real time: after the command watchdog tripped, the valve stays at null until valid commands have "
         "answered this many consecutive samples, so that a straggler of a dead controller (a command "
         "delivered late, or a burst of queued ones within one sample) does not move it; 1 = the first valid "
         "command resumes", "", 1, 1000)
+    multiple_writers_policy: str = quantity(
+        "null", "With more than one valve_command writer matched and more than one of them writing: null = "
+        "valve at null (0 V) until only one writes (default: the plant cannot tell which writer is the "
+        "controller), report = commands obeyed; ERROR on /diagnostics either way", choices=("null", "report"))
     realtime_priority: int = _realtime_priority()
 
 

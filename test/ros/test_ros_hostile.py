@@ -31,8 +31,9 @@ from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.health import StampSequence, ThrottledLog, Watchdog, status_values
 from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME, ControllerNodeParameters
-from circhyd_ros.ros import plant_node
-from circhyd_ros.ros.plant_node import LoopStatistics, PlantSimulator, SampleWindow
+from circhyd_ros.ros import plant_schedulers
+from circhyd_ros.ros.plant_node import PlantSimulator
+from circhyd_ros.ros.plant_step import LoopStatistics, SampleWindow
 
 JOINT = DEFAULT_JOINT_NAME
 MS = 1_000_000
@@ -418,8 +419,9 @@ def test_warnings_are_throttled_never_one_per_sample(ros):
 # -- plant_sim ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("policy, expected", [("hold", 0.3), ("null", 0.0)])
 def test_plant_replaces_non_finite_commands_per_policy_and_clamps(ros, policy, expected):
-    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
-        Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0)])
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[   # no watchdog trip meanwhile
+        Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0),
+        Parameter("command_timeout", value=5.0)])
     plant.start()
     plant._on_command(wire(Float64(data=0.3)))
     for bad in (math.nan, math.inf, -math.inf):
@@ -470,10 +472,11 @@ def test_plant_command_watchdog_nulls_the_valve_and_resumes(ros):
         plant._on_command(wire(Float64(data=math.nan)))   # invalid commands do not feed the watchdog
         time.sleep(0.004)
         plant._on_tick()
-    time.sleep(0.012)
-    plant._on_tick()                                # a late tick first gives the commands a chance
+    time.sleep(0.012)                               # the watchdog thread trips meanwhile
+    assert plant.command_watchdog.tripped
+    plant._on_command(wire(Float64(data=math.nan)))  # answered at null now, whatever the policy
+    assert plant._command == 0.0 and plant._state.applied_command == 0.0
     plant._on_tick()
-    assert plant.command_watchdog.tripped and plant._command == 0.0
     plant._on_tick()
     assert plant._state.applied_command == 0.0      # the joint holds
     assert plant.health.status().level == DiagnosticStatus.ERROR
@@ -546,10 +549,10 @@ def test_plant_second_command_within_a_sample_acts_from_the_start_of_the_next(ro
 def test_lockstep_timeout_changed_live_changes_how_often_it_is_checked(ros):
     plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[Parameter("lockstep", value=True)])
     plant.start()
-    assert plant._watchdog.timer_period_ns == 50_000_000          # min(50 ms, lockstep_timeout / 4), 1 s
+    assert plant.scheduler.timer.timer_period_ns == 50_000_000          # min(50 ms, lockstep_timeout / 4), 1 s
     assert all(r.successful for r in ros.set_parameters(plant, lockstep_timeout=0.02))
     assert ros.spin_until(lambda: plant._local.lockstep_timeout == 0.02, 2.0)   # taken while it waits
-    assert plant._watchdog.timer_period_ns == 5_000_000
+    assert plant.scheduler.timer.timer_period_ns == 5_000_000
 
 
 # -- /diagnostics ------------------------------------------------------------------------------
@@ -897,7 +900,7 @@ def test_realtime_plant_simulates_the_ticks_a_stall_skips(ros):
     _stall(ros, 0.06)
     assert ros.spin_until(lambda: plant.stats.skipped >= 50, 5.0)
     ros.spin_for(0.1)
-    due = (time.monotonic_ns() - plant._tick_1_ns) / 1e6 + 1.0       # samples since sample 0, by the wall
+    due = (time.monotonic_ns() - plant.scheduler.tick_1_ns) / 1e6 + 1.0       # samples since sample 0, by the wall
     assert abs(plant.sample_index - due) <= 10        # without the catch-up: about 60 behind
     assert plant._plant.time == pytest.approx(plant.sample_index * 1e-3, abs=1.5e-3)
     assert plant.stats.samples + plant.stats.skipped == plant.sample_index + 1 and plant.stats.paused == 0
@@ -907,7 +910,7 @@ def test_realtime_plant_simulates_the_ticks_a_stall_skips(ros):
 
 
 def test_realtime_plant_pauses_the_physics_beyond_max_catch_up(ros, monkeypatch):
-    monkeypatch.setattr(plant_node, "MAX_CATCH_UP", 0.01)           # 10 samples at most
+    monkeypatch.setattr(plant_schedulers, "MAX_CATCH_UP", 0.01)           # 10 samples at most
     plant = ros.add(PlantSimulator)
     assert ros.spin_until(lambda: plant.sample_index >= 50, 10.0)
     paused = plant.stats.paused
