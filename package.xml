@@ -11,6 +11,8 @@
   <maintainer email="maintainer@example.com">circhyd_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <buildtool_depend>python3-setuptools</buildtool_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -20,12 +22,24 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/hip.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- Keys not (yet) in ros/rosdistro: defined in rosdep/circhyd_ros.yaml (see there) -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-websockets</test_depend>
+  <test_depend>python3-colcon-common-extensions</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,0 +1,26 @@
+# rosdep keys circhyd_ros needs that ros/rosdistro does not define (checked against its
+# rosdep/python.yaml and base.yaml, commit 8468e88, 2026-08-22). Named by rosdistro's convention:
+# python3-<name> for a distribution package, python3-<name>-pip for a PyPI-only one.
+# Add to rosdep once, then `rosdep install --from-paths src --ignore-src -y` resolves them:
+#   echo "yaml file://$(pwd)/src/circhyd_ros/rosdep/circhyd_ros.yaml" | \
+#     sudo tee /etc/ros/rosdep/sources.list.d/50-circhyd_ros.list && rosdep update
+python3-mcap-pip:
+  debian:
+    pip:
+      packages: [mcap]
+  ubuntu:
+    pip:
+      packages: [mcap]
+python3-zstandard:
+  debian: [python3-zstandard]
+  ubuntu: [python3-zstandard]
+python3-lz4:
+  debian: [python3-lz4]
+  ubuntu: [python3-lz4]
+python3-foxglove-sdk-pip:
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]
