@@ -11,7 +11,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.json')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -31,6 +32,7 @@ setup(
             'recorder = circhyd_ros.ros.recorder_node:main',
             'replay = circhyd_ros.ros.replay_node:main',
             'reevaluate = circhyd_ros.cli.reevaluate:main',
+            'live_view = circhyd_ros.ros.live_view:main',
         ],
     },
 )
