@@ -23,16 +23,20 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'run_experiment = circhyd_ros.cli.run_experiment:main',
+            # the tools: one command with subcommands (circhyd_ros/cli/main.py)
+            'circhyd = circhyd_ros.cli.main:main',
+            # the nodes, for ros2 run
             'plant_sim = circhyd_ros.ros.plant_node:main',
             'angle_filter = circhyd_ros.ros.filter_node:main',
             'controller = circhyd_ros.ros.controller_node:main',
-            'compare = circhyd_ros.cli.compare:main',
-            'report = circhyd_ros.cli.report:main',
             'recorder = circhyd_ros.ros.recorder_node:main',
             'replay = circhyd_ros.ros.replay_node:main',
-            'reevaluate = circhyd_ros.cli.reevaluate:main',
             'live_view = circhyd_ros.ros.live_view:main',
+            # deprecated: the tools' former names, for one release (a notice on stderr)
+            'run_experiment = circhyd_ros.cli.main:run_experiment_deprecated',
+            'compare = circhyd_ros.cli.main:compare_deprecated',
+            'report = circhyd_ros.cli.main:report_deprecated',
+            'reevaluate = circhyd_ros.cli.main:reevaluate_deprecated',
         ],
     },
 )

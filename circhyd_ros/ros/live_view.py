@@ -4,7 +4,7 @@ Each topic of ``topics`` (relative names resolve in the node's namespace) is sub
 publisher is seen, with rosbag2's QoS rule, and every message is forwarded as it arrived: a
 Foxglove channel named by the fully qualified topic, message encoding ``cdr`` and the ``ros2msg``
 schema rosbag2 stores, as foxglove_bridge serves ROS 2. So a panel reads the same message paths
-live and in a recording: :func:`foxglove_layout` (``config/foxglove_layout.json``).
+live and in a recording: ``config/foxglove_layout.json`` (:mod:`circhyd_ros.cli.write_layout`).
 
     ros2 run circhyd_ros live_view                # then Foxglove: open ws://localhost:8765
     ros2 run circhyd_ros live_view --ros-args -r __ns:=/left_hip -p port:=8766
@@ -24,8 +24,6 @@ from rclpy.node import Node
 
 from ..bag import qos as qos_yaml
 from ..bag.schema import DefinitionNotFoundError, message_class, message_definition
-from ..topics import (CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, JOINT_STATES, MEASURED_JOINT_STATES, REFERENCE,
-                      VALVE_COMMAND)
 from .recorder_node import GRAPH_TOPICS, request_qos
 from .runtime import run_node
 
@@ -117,45 +115,6 @@ class LiveView(Node):
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
-
-
-# -- the layout --------------------------------------------------------------------------------
-def _series(value: str, label: str) -> dict:
-    return {"value": value, "enabled": True, "timestampMethod": "receiveTime", "label": label}
-
-
-def _plot(title: str, y_label: str, series: list[dict]) -> dict:
-    return {"title": title, "paths": series, "showXAxisLabels": True, "showYAxisLabels": True,
-            "showLegend": True, "legendDisplay": "floating", "showPlotValuesInLegend": True, "isSynced": True,
-            "xAxisVal": "timestamp", "yAxisLabel": y_label}
-
-
-def foxglove_layout(namespace: str = "") -> dict:
-    """A Foxglove layout (the app's "Import from file" format): four plots of the hip in
-    ``namespace``, reference vs angle, error, valve command, phi_hat (25): paths valid live
-    (``live_view``) and in a recording (``run.mcap``) alike."""
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-
-    def diagnostic(field: str) -> str:
-        return f"{ns}/{CONTROLLER_DIAGNOSTICS}.data[{DIAGNOSTIC_FIELDS.index(field)}]"
-
-    plots = {
-        "Plot!angle": _plot("Angle: reference vs joint", "rad", [
-            _series(f"{ns}/{REFERENCE}.position[0]", "theta_d (reference)"),
-            _series(f"{ns}/{JOINT_STATES}.position[0]", "x1 (filtered angle)"),
-            _series(f"{ns}/{MEASURED_JOINT_STATES}.position[0]", "A/D angle")]),
-        "Plot!error": _plot("Tracking error", "rad", [_series(diagnostic("error"), "error e")]),
-        "Plot!valve": _plot("Valve command", "V", [
-            _series(f"{ns}/{VALVE_COMMAND}.data", "u (valve_command)"),
-            _series(diagnostic("unsaturated"), "u before the clamp")]),
-        "Plot!phi_hat": _plot("Adaptive estimates phi_hat (25)", "", [
-            _series(diagnostic(f"phi_hat_{i}"), f"phi_hat_{i}") for i in (1, 2, 3)]),
-    }
-    return {"configById": plots, "globalVariables": {}, "userNodes": {}, "linkedGlobalVariables": [],
-            "playbackConfig": {"speed": 1, "messageOrder": "receiveTime"},
-            "layout": {"direction": "row",
-                       "first": {"direction": "column", "first": "Plot!angle", "second": "Plot!error"},
-                       "second": {"direction": "column", "first": "Plot!valve", "second": "Plot!phi_hat"}}}
 
 
 def main(args=None) -> int:

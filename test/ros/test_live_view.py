@@ -29,7 +29,8 @@ from circhyd_ros.bag.reader import BagReader
 from circhyd_ros.cli import run_experiment
 from circhyd_ros.core.params import DEFAULT_JOINT_NAME
 from circhyd_ros.ros import interfaces as names
-from circhyd_ros.ros.live_view import LiveView, foxglove_layout
+from circhyd_ros.cli.write_layout import foxglove_layout
+from circhyd_ros.ros.live_view import LiveView
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 LAYOUT_FILE = REPO_ROOT / "config" / "foxglove_layout.json"
@@ -153,7 +154,7 @@ def test_live_view_serves_every_layout_path_with_the_published_values(ros):
 
 def test_layout_file_is_the_generated_layout():
     assert json.loads(LAYOUT_FILE.read_text()) == foxglove_layout(), (
-        "config/foxglove_layout.json differs from live_view.foxglove_layout(): regenerate it with "
+        "config/foxglove_layout.json differs from foxglove_layout(): regenerate it with "
         "circhyd write-layout config/foxglove_layout.json")
 
 
