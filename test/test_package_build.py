@@ -11,7 +11,7 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = 'circhyd_ros'
-PACKAGE_ITEMS = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'config', PACKAGE)
+PACKAGE_ITEMS = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'config', 'launch', PACKAGE)
 IGNORED = shutil.ignore_patterns('.venv', '.git', '__pycache__', '*.pyc', '*.egg-info',
                                  'build', 'install', 'log')
 
@@ -82,10 +82,22 @@ def test_share_files_installed(colcon_install):
     share = colcon_install / 'share'
     assert (share / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).is_file()
     assert (share / PACKAGE / 'package.xml').is_file()
-    for yaml_file in sorted((REPO_ROOT / 'config').glob('*.yaml')):
-        installed = share / PACKAGE / 'config' / yaml_file.name
+    config = sorted((REPO_ROOT / 'config').glob('*.yaml')) + sorted((REPO_ROOT / 'config').glob('*.json'))
+    assert REPO_ROOT / 'config' / 'foxglove_layout.json' in config
+    for source in config + sorted((REPO_ROOT / 'launch').glob('*.launch.py')):
+        installed = share / PACKAGE / source.parent.name / source.name
         assert installed.is_file(), f'{installed} missing'
-        assert installed.read_bytes() == yaml_file.read_bytes()
+        assert installed.read_bytes() == source.read_bytes()
+
+
+def test_installed_launch_file_finds_its_installed_parameter_file(colcon_install):
+    from test.launch_stub import load_launch_description, resolve
+
+    share = colcon_install / 'share' / PACKAGE
+    description = load_launch_description(share / 'launch' / 'hip.launch.py')
+    nodes = resolve(description, {'record': 'true'}, {PACKAGE: share})
+    files = {f for node in nodes for f in node.parameter_files}
+    assert files == {share / 'config' / 'defaults.yaml'} and all(f.is_file() for f in files)
 
 
 def _site_packages(install):
@@ -96,7 +108,7 @@ def _site_packages(install):
     return found
 
 
-def test_run_experiment_help(colcon_install):
+def test_installed_commands_help(colcon_install):
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join(
         [str(p) for p in _site_packages(colcon_install)]
@@ -111,8 +123,14 @@ def test_run_experiment_help(colcon_install):
     assert where.returncode == 0, where.stderr
     assert Path(where.stdout.strip()).resolve().is_relative_to(colcon_install.resolve())
 
-    exe = colcon_install / 'lib' / PACKAGE / 'run_experiment'
-    result = subprocess.run([str(exe), '--help'], cwd=colcon_install, env=env,
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, f'stdout:\n{result.stdout}\nstderr:\n{result.stderr}'
-    assert 'usage' in result.stdout.lower()
+    def run(name, *args):
+        exe = colcon_install / 'lib' / PACKAGE / name
+        result = subprocess.run([str(exe), *args], cwd=colcon_install, env=env,
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, f'stdout:\n{result.stdout}\nstderr:\n{result.stderr}'
+        return result
+
+    assert 'commands:' in run('circhyd', '--help').stdout
+    assert 'usage' in run('circhyd', 'run', '--help').stdout.lower()
+    old = run('run_experiment', '--help')       # deprecated for one release, still works
+    assert 'usage' in old.stdout.lower() and "use 'circhyd run'" in old.stderr

@@ -39,7 +39,7 @@ fi
 # Build from a clean copy so stale build/ or *.egg-info never leak into the install.
 src="$(mktemp -d "${TMPDIR:-/tmp}/circhyd_setup.XXXXXX")"
 trap 'rm -rf "$src"' EXIT
-for item in package.xml setup.py setup.cfg resource config circhyd_ros; do
+for item in package.xml setup.py setup.cfg resource config launch circhyd_ros; do
     if [ -e "$REPO/$item" ]; then
         cp -R "$REPO/$item" "$src/"
     fi
