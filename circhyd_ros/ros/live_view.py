@@ -9,8 +9,8 @@ live and in a recording: ``config/foxglove_layout.json`` (:mod:`circhyd_ros.cli.
     ros2 run circhyd_ros live_view                # then Foxglove: open ws://localhost:8765
     ros2 run circhyd_ros live_view --ros-args -r __ns:=/left_hip -p port:=8766
 
-Parameters: ``host`` (default 127.0.0.1: this machine only), ``port`` (8765; 0 = any free
-port), ``topics``. A port that cannot be bound ends the node with one line and status 1.
+Parameters: ``host`` (127.0.0.1: this machine only), ``port`` (8765; 0: any free one), ``topics``.
+A port that cannot be bound: one line, status 1; a bad parameter value: one line, status 2.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from typing import Callable
 
 import foxglove
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
 from ..bag import qos as qos_yaml
@@ -119,7 +119,8 @@ class LiveView(Node):
 
 def main(args=None) -> int:
     """Entry point of ``live_view``: serve until SIGINT/SIGTERM."""
-    return run_node(LiveView, args, startup_errors={OSError: 1, InvalidParameterValueException: 2})
+    return run_node(LiveView, args, startup_errors={
+        OSError: 1, InvalidParameterValueException: 2, InvalidParameterTypeException: 2})
 
 
 if __name__ == "__main__":

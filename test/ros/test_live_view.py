@@ -176,6 +176,19 @@ def test_every_layout_path_exists_in_a_core_recording(tmp_path):
         assert value == value, f"{topic}.{path} is NaN in the recording"
 
 
+def _live_view(cwd: Path, *parameters: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT), PYTHONUNBUFFERED="1")
+    args = [a for p in parameters for a in ("-p", p)]
+    return subprocess.run([sys.executable, "-m", "circhyd_ros.ros.live_view", "--ros-args", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=60)
+
+
+def _one_line(result: subprocess.CompletedProcess) -> str:
+    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in result.stderr, lines
+    return lines[0]
+
+
 def test_live_view_executable_reports_a_taken_port_in_one_line(tmp_path):
     import socket
 
@@ -183,11 +196,13 @@ def test_live_view_executable_reports_a_taken_port_in_one_line(tmp_path):
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        env = dict(os.environ, PYTHONPATH=str(REPO_ROOT), PYTHONUNBUFFERED="1")
-        result = subprocess.run([sys.executable, "-m", "circhyd_ros.ros.live_view", "--ros-args",
-                                 "-p", f"port:={port}"], cwd=tmp_path, env=env, capture_output=True, text=True,
-                                timeout=60)
+        result = _live_view(tmp_path, f"port:={port}")
     assert result.returncode == 1, result
-    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
-    assert len(lines) == 1 and f"cannot serve on 127.0.0.1:{port}" in lines[0], lines
-    assert "Traceback" not in result.stderr
+    assert f"cannot serve on 127.0.0.1:{port}" in _one_line(result)
+
+
+@pytest.mark.parametrize("value", ["port:=70000", "port:=abc"])
+def test_live_view_executable_reports_a_bad_port_in_one_line(tmp_path, value):
+    result = _live_view(tmp_path, value)
+    assert result.returncode == 2, result
+    assert "port" in _one_line(result)
