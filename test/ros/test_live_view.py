@@ -10,6 +10,7 @@ the client offers both, the newer first.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import struct
@@ -30,7 +31,10 @@ from circhyd_ros.cli import run_experiment
 from circhyd_ros.core.params import DEFAULT_JOINT_NAME
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.cli.write_layout import foxglove_layout
+from circhyd_ros.ros.controller_node import ControllerNode
+from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.live_view import LiveView
+from circhyd_ros.ros.plant_node import PlantSimulator
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 LAYOUT_FILE = REPO_ROOT / "config" / "foxglove_layout.json"
@@ -150,6 +154,43 @@ def test_live_view_serves_every_layout_path_with_the_published_values(ros):
             published = evaluate(messages[topic][1], path)
             assert evaluate(client.received[topic][-1], path) == published, (topic, path)
         assert client.received[f"{ns}/{names.JOINT_STATES}"][-1].name == [DEFAULT_JOINT_NAME]
+
+
+def test_the_running_loop_fills_every_layout_path_live(ros):
+    """The three real nodes at 1 kHz: every layout path decodes to a number, and the live
+    joint_states are the ROS topic's, stamp for stamp."""
+    ns = ros.namespace
+    plant = ros.add(PlantSimulator, autostart=False)
+    ros.add(AngleFilter)
+    ros.add(ControllerNode)
+    view = ros.add(LiveView, parameter_overrides=[Parameter("port", value=0)])
+    on_ros = {}
+    ros.probe.create_subscription(JointState, names.JOINT_STATES, lambda m: on_ros.__setitem__(
+        names.stamp_to_ns(m.header.stamp), m.position[0]), names.LOOP_QOS)
+    assert ros.spin_until(plant.connected, 10.0)
+    plant.start()
+    paths = layout_paths(foxglove_layout(ns))
+    topics = sorted({topic for topic, _ in paths})
+    # reference and controller/diagnostics are published only once someone reads them: live_view does
+    assert ros.spin_until(lambda: set(topics) <= set(view.channels), 10.0), sorted(view.channels)
+    with connect(f"ws://127.0.0.1:{view.port}", subprotocols=SUBPROTOCOLS, open_timeout=10) as ws:
+        client = FoxgloveClient(ws)
+        deadline = time.monotonic() + 10
+        while not set(topics) <= set(client.channels) and time.monotonic() < deadline:
+            client.poll()
+        client.subscribe(topics)
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and not all(len(client.received[t]) >= 20 for t in topics):
+            ros.spin_for(0.02)
+            client.poll(0.001)
+    counts = {t: len(client.received[t]) for t in topics}
+    assert all(n >= 20 for n in counts.values()), counts
+    for topic, path in paths:
+        value = evaluate(client.received[topic][-1], path)
+        assert math.isfinite(value), (topic, path, value)
+    live = {names.stamp_to_ns(m.header.stamp): m.position[0] for m in client.received[f"{ns}/{names.JOINT_STATES}"]}
+    both = set(live) & set(on_ros)
+    assert len(both) >= 10 and all(live[k] == on_ros[k] for k in both), (len(both), len(live), len(on_ros))
 
 
 def test_layout_file_is_the_generated_layout():
