@@ -40,6 +40,8 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-websockets</test_depend>
   <test_depend>python3-colcon-common-extensions</test_depend>
+  <!-- an independent rosbag2 reader: the recordings' oracle (rosdep/circhyd_ros.yaml) -->
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -24,3 +24,10 @@ python3-foxglove-sdk-pip:
   ubuntu:
     pip:
       packages: [foxglove-sdk]
+python3-rosbags-pip:
+  debian:
+    pip:
+      packages: [rosbags]
+  ubuntu:
+    pip:
+      packages: [rosbags]

@@ -22,6 +22,7 @@ ROSDEP_KEYS = {
     'lz4': 'python3-lz4',                  # lz4 chunk compression (circhyd_ros.bag reader)
     'foxglove': 'python3-foxglove-sdk-pip',  # live_view: Foxglove WebSocket server
     'websockets': 'python3-websockets',
+    'rosbags': 'python3-rosbags-pip',      # tests: an independent rosbag2 reader
 }
 
 # requirements.txt (PyPI distribution) -> the package.xml keys that install it for a ROS user.
@@ -44,6 +45,7 @@ REQUIREMENT_KEYS = {
     'pytest': ('python3-pytest',),
     'hypothesis': ('python3-hypothesis',),
     'websockets': ('python3-websockets',),
+    'rosbags': ('python3-rosbags-pip',),
 }
 
 # Non-ROS keys that ros/rosdistro defines (rosdep/python.yaml, commit 8468e88, 2026-08-22); any

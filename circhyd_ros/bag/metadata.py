@@ -9,6 +9,7 @@ form of version <= 8 included).  The same document, under ``rosbag2_bagfile_info
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
@@ -78,6 +79,21 @@ def serialize(metadata: Mapping[str, Any]) -> str:
 def metadata_yaml(metadata: Mapping[str, Any]) -> str:
     """The ``metadata.yaml`` of a rosbag2 bag directory holding this one file."""
     return dump({"rosbag2_bagfile_information": metadata}) + "\n"
+
+
+def write_metadata_yaml(bag_file: Path, metadata: Mapping[str, Any]) -> Path | None:
+    """Write ``metadata.yaml`` beside ``bag_file``; its path, or None (nothing written) when the
+    directory's ``metadata.yaml`` is another bag's (names other files). OSError if unwritable."""
+    target = Path(bag_file).parent / "metadata.yaml"
+    if target.exists():
+        try:
+            names = parse(target.read_text()).get("relative_file_paths") or []
+        except (OSError, UnicodeDecodeError, MetadataFormatError):
+            names = []                     # unreadable: not a bag's, replaced
+        if names and list(names) != [Path(bag_file).name]:
+            return None
+    target.write_text(metadata_yaml(metadata))
+    return target
 
 
 def parse(text: str) -> dict[str, Any]:

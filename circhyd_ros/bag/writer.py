@@ -162,7 +162,8 @@ class McapBagWriter:
         rosbag2's ``custom_data`` of the bag information.
     metadata_yaml:
         Also write ``metadata.yaml`` beside the file on close, making its directory a rosbag2
-        bag directory (``ros2 bag info DIR``).
+        bag directory (``ros2 bag info DIR``); not over another bag's (:attr:`metadata_yaml_path`
+        is then None).
     """
 
     def __init__(self, path: str | os.PathLike, *, compression: str = "none", chunk_size: int = DEFAULT_CHUNK_SIZE,
@@ -178,6 +179,7 @@ class McapBagWriter:
         self.overwrite = overwrite
         self.custom_data = dict(custom_data or {})
         self.metadata_yaml = metadata_yaml
+        self.metadata_yaml_path: Path | None = None
         self.fsync_on_flush = fsync
         self.topics: dict[str, TopicRecord] = {}
         self._by_channel: dict[int, TopicRecord] = {}
@@ -330,11 +332,10 @@ class McapBagWriter:
         self.closed = True
         self._file.close()
         if self.metadata_yaml:
-            target = self.path.parent / "metadata.yaml"
             try:
-                target.write_text(bag_info.metadata_yaml(self.info()))
+                self.metadata_yaml_path = bag_info.write_metadata_yaml(self.path, self.info())
             except OSError as exc:
-                raise BagWriteError(describe_os_error(target, exc)) from None
+                raise BagWriteError(describe_os_error(self.path.parent / "metadata.yaml", exc)) from None
         return self.summary()
 
     def summary(self, dropped: int = 0, error: str | None = None) -> RecordingSummary:

@@ -1,34 +1,26 @@
-"""``recorder``: record topics to a rosbag2-compatible MCAP file (:mod:`circhyd_ros.bag`).
+"""``recorder``: record topics to a rosbag2 bag directory (:mod:`circhyd_ros.bag`).
 
 :class:`Recorder` is the library class (used in-process by the graph runner, or by the node):
 it discovers topics and their types from the ROS graph, subscribes with ``raw=True`` (the CDR
-bytes as they arrive, no deserialize/serialize round trip), records the QoS every publisher
-offered (``get_publishers_info_by_topic``) and hands each message to a
-:class:`~circhyd_ros.bag.writer.ThreadedBagWriter`: the subscription callback costs one clock
-read and one ``deque.append``; chunking, compression and file I/O run on the writer thread.
+bytes, no deserialize/serialize round trip), records the QoS every publisher offered and hands
+each message to a :class:`~circhyd_ros.bag.writer.ThreadedBagWriter` (the callback costs a clock
+read and a ``deque.append``; chunking, compression and I/O run on the writer thread).
+Subscriptions ask what rosbag2 asks (``adapt_request_to_offers``), keep-last ``qos_depth``.
 
-Subscriptions ask for what rosbag2 asks for (``adapt_request_to_offers``): reliable if every
-publisher offers reliable, transient-local if every publisher offers it, and keep-last
-``qos_depth`` (default 1000, about a second of the 1 kHz topics, so that a busy executor does not
-overwrite samples in the reader's history).
-
-log_time is the receive time (system clock by default, the node's ROS clock with
-``clock="ros"``); publish_time is the publisher's source time when the executor passes message
-info (``message_info=True``; the EventsExecutor cannot, so by default it equals log_time).
-
-The node ``recorder`` (``ros2 run circhyd_ros recorder --ros-args -p path:=run.mcap``) has the
-parameters ``path``, ``topics`` (default: every topic), ``namespace``, ``exclude``,
-``compression`` (none/zstd/lz4), ``flush_interval``, ``chunk_size``, ``queue_size``,
-``qos_depth``, ``clock``, ``include_hidden``, ``overwrite``, ``metadata_yaml`` and ``executor``.
-SIGINT and SIGTERM close the file properly (summary, final ``rosbag2`` record); an unwritable
-path or a full disk is reported in one line and exits with status 1.
+log_time is the receive time on the system clock, or on the node's ROS clock (``clock="ros"``),
+or on ``/clock`` (``clock="sim"``: ``ros2 bag record --use-sim-time``, lock-step runs);
+publish_time is the middleware's source timestamp, as Jazzy's recorder stores it.
+``metadata.yaml`` is written beside the file, so that its directory is a rosbag2 bag directory.
+The node :class:`RecorderNode` is the ``recorder`` executable.
 """
 from __future__ import annotations
 
+import inspect
 import re
 import time
 from datetime import datetime
-from typing import Iterable, Sequence
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
 
 from rclpy.context import Context
 from rclpy.node import Node
@@ -46,6 +38,7 @@ NODE_NAME = "recorder"
 #: Topics a namespaced "all topics" recording still takes (/diagnostics: every node reports there).
 GLOBAL_TOPICS = ("/clock", "/parameter_events", DIAGNOSTICS)
 DEFAULT_QOS_DEPTH = 1000
+CLOCKS = ("system", "ros", "sim")
 
 
 def _hidden(topic: str) -> bool:
@@ -83,10 +76,8 @@ class Recorder:
     qos_depth:
         Keep-last depth of the subscriptions.
     clock:
-        ``system`` (wall clock, default) or ``ros`` (the node's clock, sim time under
-        ``use_sim_time``) for log_time.
-    message_info:
-        Take the publisher's source timestamp as publish_time (not with the EventsExecutor).
+        log_time on ``system`` (wall clock, default), ``ros`` (the node's clock, sim time under
+        ``use_sim_time``) or ``sim`` (``use_sim_time`` set on the node: ``/clock``).
     exclude:
         Topic names or regular expressions (full match) not to record.
     """
@@ -94,19 +85,23 @@ class Recorder:
     def __init__(self, node_or_context: Node | Context, path, topics: Iterable[str] | None = None, *,
                  compression: str = "none", namespace: str | None = None, exclude: Iterable[str] = (),
                  include_hidden: bool = False, qos_depth: int = DEFAULT_QOS_DEPTH, clock: str = "system",
-                 message_info: bool = False, flush_interval: float = DEFAULT_FLUSH_INTERVAL,
+                 flush_interval: float = DEFAULT_FLUSH_INTERVAL,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, queue_size: int = DEFAULT_QUEUE_SIZE,
-                 metadata_yaml: bool = False, overwrite: bool = True, custom_data: dict | None = None,
+                 metadata_yaml: bool = True, overwrite: bool = True, custom_data: dict | None = None,
                  discovery_period: float = 0.2, node_name: str = NODE_NAME):
-        if clock not in ("system", "ros"):
-            raise ValueError(f"clock must be 'system' or 'ros' (got {clock!r})")
+        if clock not in CLOCKS:
+            raise ValueError(f"clock must be one of {', '.join(CLOCKS)} (got {clock!r})")
         if not int(qos_depth) > 0:
             raise ValueError(f"qos_depth must be positive (got {qos_depth!r})")
+        sim_time = [Parameter("use_sim_time", value=True)] if clock == "sim" else []
         if isinstance(node_or_context, Node):
             self.node, self._own_node = node_or_context, False
+            if sim_time:
+                self.node.set_parameters(sim_time)
         else:
             self.node = Node(node_name, context=node_or_context, namespace=namespace or None,
-                             use_global_arguments=False, start_parameter_services=False)
+                             use_global_arguments=False, start_parameter_services=False,
+                             parameter_overrides=sim_time)
             self._own_node = True
         self.namespace = namespace.rstrip("/") if namespace else None
         self.explicit = None if topics is None else [self.node.resolve_topic_name(t) for t in topics]
@@ -114,7 +109,6 @@ class Recorder:
         self.include_hidden = include_hidden
         self.qos_depth = int(qos_depth)
         self.clock = clock
-        self.message_info = message_info
         self.discovery_period = discovery_period
         self.writer = ThreadedBagWriter(path, compression=compression, flush_interval=flush_interval,
                                         chunk_size=chunk_size, queue_size=queue_size, metadata_yaml=metadata_yaml,
@@ -211,6 +205,11 @@ class Recorder:
     def error(self) -> BagWriteError | None:
         return self.writer.error
 
+    @property
+    def metadata_yaml_path(self) -> Path | None:
+        """The ``metadata.yaml`` written on close (None: not asked for, or another bag's was there)."""
+        return self.writer.writer.metadata_yaml_path
+
     def connected(self, topics: Iterable[str] | None = None) -> bool:
         """Every topic in ``topics`` (default: the explicit list, else those subscribed) is
         subscribed and matched with at least one publisher."""
@@ -267,28 +266,38 @@ class Recorder:
         self._skipped.add(topic)
         self.node.get_logger().warning(f"not recording {topic}: {why}")
 
-    def _callback(self, channel: int, counter: list[int]):
-        write = self.writer.write
-        if self.clock == "ros":
+    def _callback(self, channel: int, counter: list[int]) -> "_TakeWithInfo":
+        if self.clock == "system":
+            now = time.time_ns
+        else:
             ros_clock = self.node.get_clock()
 
             def now() -> int:
                 return ros_clock.now().nanoseconds
-        else:
-            now = time.time_ns
-        if self.message_info:
-            def on_message_with_info(data: bytes, info) -> None:
-                received = now()
-                source = info.get("source_timestamp") if isinstance(info, dict) else None
-                seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
-                if write(channel, data, received, source or received, seq or counter[0]):
-                    counter[0] += 1
-            return on_message_with_info
+        write = self.writer.write
 
-        def on_message(data: bytes) -> None:
-            if write(channel, data, now(), None, counter[0]):
+        def on_message(data: bytes, info: dict) -> None:
+            received = now()
+            seq = info.get("publication_sequence_number")
+            if write(channel, data, received, info.get("source_timestamp") or received,
+                     counter[0] if seq is None else seq):
                 counter[0] += 1
-        return on_message
+        return _TakeWithInfo(on_message)
+
+
+class _TakeWithInfo:
+    """A subscription callback that takes the message info (source timestamp, sequence number)
+    from either executor: rclpy 7.1.6's EventsExecutor calls a two-argument callback with one
+    argument, the ``(data, info)`` tuple, where the classic executors pass the two."""
+
+    __signature__ = inspect.Signature([inspect.Parameter(name, inspect.Parameter.POSITIONAL_ONLY)
+                                       for name in ("data", "info")])
+
+    def __init__(self, on_message: Callable[[bytes, dict], None]):
+        self.on_message = on_message
+
+    def __call__(self, *args) -> None:
+        self.on_message(*(args[0] if len(args) == 1 else args))
 
 
 # -- for run_experiment ----------------------------------------------------------------------
@@ -306,9 +315,10 @@ def graph_topics(namespace: str, *, lockstep: bool) -> list[str]:
 
 def run_recorder(node_or_context, output_dir, *, namespace: str, compression: str = "none",
                  lockstep: bool = True, **options) -> Recorder:
-    """The Recorder of ``run_experiment --output DIR``: ``DIR/run.mcap``, the graph's topics
-    (:func:`graph_topics`: the loop's in ``namespace``, ``''`` for none, plus ``/diagnostics``,
-    ``/parameter_events`` and, in lock-step, ``/clock``); not started yet.
+    """The Recorder of ``run_experiment --output DIR``: ``DIR/run.mcap`` and ``DIR/metadata.yaml``,
+    the graph's topics (:func:`graph_topics`: the loop's in ``namespace``, ``''`` for none, plus
+    ``/diagnostics``, ``/parameter_events`` and, in lock-step, ``/clock``), log_time on ``/clock``
+    in lock-step (``clock="sim"``); not started yet.
 
     Use::
 
@@ -319,14 +329,31 @@ def run_recorder(node_or_context, output_dir, *, namespace: str, compression: st
         rec.drain(executor)          # the last messages in flight
         summary = rec.close()        # RecordingSummary: counts per topic, dropped, bytes
     """
-    from pathlib import Path
+    options.setdefault("clock", "sim" if lockstep else "system")
     return Recorder(node_or_context, Path(output_dir) / RUN_FILE, graph_topics(namespace, lockstep=lockstep),
                     namespace=namespace or None, compression=compression, **options)
 
 
 # -- the node -------------------------------------------------------------------------------
+def bag_file(path: str | Path) -> Path:
+    """The ``.mcap`` file of ``path``: itself if it ends in ``.mcap``, else ``path`` is a bag
+    directory and the file is ``path/<name>_0.mcap`` (what ``ros2 bag record -o path`` writes)."""
+    path = Path(path)
+    return path if path.suffix == ".mcap" else path / f"{path.name}_0.mcap"
+
+
 class RecorderNode(Node):
-    """The ``recorder`` executable's node: parameters -> :class:`Recorder` (started at once)."""
+    """The ``recorder`` executable's node: parameters -> :class:`Recorder` (started at once).
+
+    ``ros2 run circhyd_ros recorder --ros-args -p path:=run.mcap`` (a file; its directory gets
+    ``metadata.yaml``) or ``-p path:=my_bag`` (a bag directory, as ``ros2 bag record -o``; by
+    default ``recording_<date>-<time>``).  Parameters: ``path``, ``topics`` (default: every
+    topic), ``namespace``, ``exclude``, ``compression`` (none/zstd/lz4), ``flush_interval``,
+    ``chunk_size``, ``queue_size``, ``qos_depth``, ``clock`` (system/ros/sim), ``include_hidden``,
+    ``overwrite``, ``metadata_yaml`` (default true) and ``executor``.  SIGINT and SIGTERM close
+    the file properly (summary, final ``rosbag2`` record, ``metadata.yaml``); an unwritable path
+    or a full disk is reported in one line and exits with status 1.
+    """
 
     def _value(self, name: str):
         return parameter_value(self, name)
@@ -347,19 +374,18 @@ class RecorderNode(Node):
         declare("clock", "system")
         declare("include_hidden", False)
         declare("overwrite", False)
-        declare("metadata_yaml", False)
+        declare("metadata_yaml", True)
         declare("executor", "events")
         get = self._value
-        path = get("path") or datetime.now().strftime("recording_%Y_%m_%d-%H_%M_%S.mcap")
+        path = bag_file(get("path") or datetime.now().strftime("recording_%Y_%m_%d-%H_%M_%S"))
         topics = get("topics")
         self.executor_kind = get("executor")
         self.recorder = Recorder(
             self, path, list(topics) if topics else None, compression=get("compression"),
             namespace=get("namespace") or None, exclude=list(get("exclude") or []),
             include_hidden=get("include_hidden"), qos_depth=get("qos_depth"), clock=get("clock"),
-            message_info=self.executor_kind != "events", flush_interval=get("flush_interval"),
-            chunk_size=get("chunk_size"), queue_size=get("queue_size"), metadata_yaml=get("metadata_yaml"),
-            overwrite=get("overwrite"))
+            flush_interval=get("flush_interval"), chunk_size=get("chunk_size"), queue_size=get("queue_size"),
+            metadata_yaml=get("metadata_yaml"), overwrite=get("overwrite"))
         self.recorder.start()
         what = ", ".join(self.recorder.explicit) if self.recorder.explicit else "all topics"
         self.get_logger().info(f"recording {what} to {self.recorder.path} ({get('compression')})")
@@ -380,6 +406,8 @@ def _close(node: RecorderNode) -> int:
     except BagWriteError as exc:
         logger.fatal(str(exc))
         return 1
+    if node.recorder.writer.writer.metadata_yaml and node.recorder.metadata_yaml_path is None:
+        logger.warning(f"{Path(summary.path).parent / 'metadata.yaml'} is another bag's: left as it was")
     total = sum(summary.counts.values())
     logger.info(f"closed {summary.path}: {total} messages on {len(summary.counts)} topics"
                 + (f", {summary.dropped} dropped (queue full)" if summary.dropped else ""))
