@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "compare": "circhyd_ros.cli.compare",
     "report": "circhyd_ros.cli.report",
     "reevaluate": "circhyd_ros.cli.reevaluate",
+    "reindex": "circhyd_ros.cli.reindex",
     "write-defaults": "circhyd_ros.cli.write_defaults",
     "write-layout": "circhyd_ros.cli.write_layout",
 }
