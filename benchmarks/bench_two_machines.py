@@ -15,7 +15,6 @@ Run: ``sudo ./tools/env.sh python benchmarks/bench_two_machines.py [--duration 1
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import subprocess
@@ -23,6 +22,8 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from node_processes import final_counters, wait_for_lines
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SUBNET = ("10.203.0.1", "10.203.0.2")
@@ -116,14 +117,6 @@ class TwoMachines:
             out.close()
 
 
-def final_counters(log: Path) -> dict:
-    """The ``final counters: {...}`` a node logs at shutdown (empty if it did not)."""
-    for line in reversed(log.read_text(errors="replace").splitlines()):
-        if "final counters: " in line:
-            return json.loads(line.split("final counters: ", 1)[1])
-    return {}
-
-
 @dataclass
 class LoopRun:
     """What :func:`run_loop` saw: the plant's and controller's final counters, the recording
@@ -156,7 +149,7 @@ def run_loop(machines: TwoMachines, workdir: Path, duration: float, drop_at: flo
             name = module.rsplit(".", 1)[1]
             logs[name] = workdir / f"{name}.log"
             procs[name] = machines.start(machine, module, args, logs[name])
-        _wait_ready(procs, logs)
+        wait_for_lines(procs, logs, {name: READY[name] for name in procs}, READY_TIMEOUT)
         time.sleep(settle)
         start = time.monotonic()
         if drop_at is not None:
@@ -184,22 +177,6 @@ def run_loop(machines: TwoMachines, workdir: Path, duration: float, drop_at: flo
                 codes[name] = proc.wait()
     return LoopRun(final_counters(logs["plant_node"]), final_counters(logs["controller_node"]), recording,
                    down_ns, up_ns, logs, codes)
-
-
-def _wait_ready(procs: dict[str, subprocess.Popen], logs: dict[str, Path]) -> None:
-    """Until every node logged its ready line (a loaded machine takes seconds to import rclpy);
-    RuntimeError if one exits or :data:`READY_TIMEOUT` passes."""
-    deadline = time.monotonic() + READY_TIMEOUT
-    waiting = set(procs)
-    while waiting:
-        for name in list(waiting):
-            if READY[name] in logs[name].read_text(errors="replace"):
-                waiting.discard(name)
-            elif procs[name].poll() is not None:
-                raise RuntimeError(f"{name} exited {procs[name].returncode}: {logs[name].read_text()[-2000:]}")
-        if waiting and time.monotonic() > deadline:
-            raise RuntimeError(f"not ready within {READY_TIMEOUT:g} s: {', '.join(sorted(waiting))}")
-        time.sleep(0.1)
 
 
 def main() -> int:

@@ -260,6 +260,7 @@ class Recorder:
             self.subscriptions[topic] = self.node.create_subscription(
                 cls, topic, self._callback(channel, counter), request_qos(offers, self.qos_depth), raw=True)
             new.append(topic)
+            self.node.get_logger().info(f"subscribed to {topic} ({types[0]}, {len(infos)} publisher(s))")
         return new
 
     def _skip(self, topic: str, why: str) -> None:

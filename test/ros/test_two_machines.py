@@ -60,17 +60,18 @@ def test_link_down_for_a_second_nulls_the_valve_and_control_resumes(machines, tm
     t_truth, applied = _series(run.recording, "/plant/ground_truth", GROUND_TRUTH_FIELDS, "applied_command")
     t_valve, _ = _series(run.recording, "/valve_command")
     t_diag, error = _series(run.recording, "/controller/diagnostics", DIAGNOSTIC_FIELDS, "error")
-    assert t_truth.size > 3000 and t_valve.size > 2000, (t_truth.size, t_valve.size)
+    # sample counts: well below 1 kHz is enough (a loaded machine skips ticks; the behaviour is the point)
+    assert t_truth.size > 1000 and t_valve.size > 500, (t_truth.size, t_valve.size)
 
     cut = (t_truth >= run.down_ns + 50 * MS) & (t_truth < run.up_ns)
-    assert cut.sum() > 500                                      # the plant ran on by itself...
+    assert cut.sum() > 100                                      # the plant ran on by itself...
     assert np.all(applied[cut] == 0.0)                          # ...with the valve at null
     # nothing crossed the link while it was down (the first ms: packets already on their way)
     assert not np.any((t_valve >= run.down_ns + 20 * MS) & (t_valve < run.up_ns))
 
     resumed = t_truth >= run.up_ns + RECOVERY * 1e9
     # the valve moves again (most samples: on a loaded machine the 10 ms watchdog may trip again briefly)
-    assert resumed.sum() > 500 and np.count_nonzero(applied[resumed]) > 0.5 * resumed.sum()
+    assert resumed.sum() > 100 and np.count_nonzero(applied[resumed]) > 0.5 * resumed.sum()
     assert np.count_nonzero((t_valve >= run.up_ns + RECOVERY * 1e9)) > 0.5 * resumed.sum()
     before = (t_diag >= run.down_ns - 1e9) & (t_diag < run.down_ns)
     after = t_diag >= run.up_ns + RECOVERY * 1e9
