@@ -205,7 +205,7 @@ def main() -> int:
           f"late {p['late']}, lost across the link {lost} ({100 * lost / max(p['samples'], 1):.2f} %: never "
           f"answered), skipped {p['skipped']} (ticks this process missed)")
     print(f"  command latency p50 {p['latency_p50_us']:.0f} us, p99 {p['latency_p99_us']:.0f} us "
-          f"(plant: measured_joint_states out -> valve_command back, the last {p['samples']} samples' window)")
+          f"(plant: measured_joint_states out -> valve_command back; over the plant's whole run, startup included)")
     print(f"  plant watchdog: trips {p.get('watchdog_trips')}, resumes {p.get('watchdog_resumes')}; "
           f"exit codes {run.exit_codes}")
     return 0
