@@ -112,8 +112,9 @@ def reindex(path: str | os.PathLike, output: str | os.PathLike | None = None, *,
         raise ReindexError(f"cannot repair {source}: its MCAP header is damaged or missing ({report.damage()})")
     dropped = []
     if report.stopped_at is not None:
-        dropped.append(f"the last {report.file_size - report.stopped_at} bytes, from byte {report.stopped_at} "
-                       f"({report.reason})")
+        tail = report.file_size - report.stopped_at
+        dropped.append(f"the last {tail} bytes, from byte {report.stopped_at} ({report.reason})" if tail else
+                       f"no bytes: the file ends after a complete record, with no summary ({report.reason})")
     dropped += [c.describe() for c in report.skipped_chunks]
     target = Path(output) if output is not None else source
     staging = target.parent / f".reindex-{os.getpid()}-{target.name}"   # same file system, same file name
