@@ -253,8 +253,9 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         (``ROS_DOMAIN_ID``) or, within one domain, by distinct namespaces.
     record_dir:
         Record every topic of the graph (plus ``/clock`` and ``/parameter_events``) to
-        ``record_dir/run.mcap`` with the rosbag2-compatible recorder; the metrics then hold
-        ``recording``: per-topic counts, drops, bytes.
+        ``record_dir/run.mcap`` and ``record_dir/metadata.yaml`` (a rosbag2 bag directory) with
+        the rosbag2-compatible recorder, log_time on ``/clock`` in lock-step; the metrics then
+        hold ``recording``: per-topic counts, drops, bytes.
     compression:
         Chunk compression of the recording: none, zstd or lz4.
     node_parameters:
