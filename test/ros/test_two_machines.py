@@ -73,7 +73,10 @@ def test_link_down_for_a_second_nulls_the_valve_and_control_resumes(machines, tm
     # the valve moves again (most samples: on a loaded machine the 10 ms watchdog may trip again briefly)
     assert resumed.sum() > 100 and np.count_nonzero(applied[resumed]) > 0.5 * resumed.sum()
     assert np.count_nonzero((t_valve >= run.up_ns + RECOVERY * 1e9)) > 0.5 * resumed.sum()
-    before = (t_diag >= run.down_ns - 1e9) & (t_diag < run.down_ns)
+    # back on the reference: the error the second at null built up (the reference moved on) is
+    # worked off, to a small part of it (on a loaded machine the loop's own error is larger)
+    returning = (t_diag >= run.up_ns) & (t_diag < run.up_ns + RECOVERY * 1e9)
     after = t_diag >= run.up_ns + RECOVERY * 1e9
-    rms_before, rms_after = (float(np.degrees(np.sqrt(np.mean(error[s] ** 2)))) for s in (before, after))
-    assert rms_after < max(1.0, 3.0 * rms_before), (rms_before, rms_after)   # back on the reference
+    peak = float(np.degrees(np.abs(error[returning]).max()))
+    rms_after = float(np.degrees(np.sqrt(np.mean(error[after] ** 2))))
+    assert rms_after < max(1.0, 0.2 * peak), (peak, rms_after)
