@@ -1,7 +1,7 @@
 # Tuned defaults of every node, generated from the parameter specs by
 # python -m circhyd_ros.cli.write_defaults config/defaults.yaml (do not edit by hand).
 # Load with: ros2 run circhyd_ros <node> --ros-args --params-file config/defaults.yaml
-# or: run_experiment --params-file config/defaults.yaml
+# or: circhyd run --params-file config/defaults.yaml
 /**/plant_sim:
   ros__parameters:
     joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped

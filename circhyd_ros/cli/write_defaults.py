@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -19,7 +20,7 @@ from circhyd_ros.ros.node_params import NODE_PARAMETER_GROUPS
 HEADER = """Tuned defaults of every node, generated from the parameter specs by
 python -m circhyd_ros.cli.write_defaults config/defaults.yaml (do not edit by hand).
 Load with: ros2 run circhyd_ros <node> --ros-args --params-file config/defaults.yaml
-or: run_experiment --params-file config/defaults.yaml"""
+or: circhyd run --params-file config/defaults.yaml"""
 
 
 def _yaml_scalar(value: Any) -> str:
