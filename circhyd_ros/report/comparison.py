@@ -181,40 +181,48 @@ class _Watchdog:
         return getattr(self._inner, name)
 
 
+def simulate_guarded(config, abort_error_deg: float | None = ABORT_ERROR_DEG):
+    """simulate(config), stopped ``ABORT_GRACE_S`` after |theta_d - x1| first exceeds ``abort_error_deg``.
+
+    Returns (result, status, note, stopped_at_s): status 'ok', 'unstable' (stopped) or 'diverged'
+    (non-finite error or command).
+    """
+    from ..core.closed_loop import simulate
+    from ..core.controllers import make_controller
+
+    status, note, stopped_at = "ok", "", None
+    if abort_error_deg is None:
+        result = simulate(config)
+    else:
+        T = config.timing.sample_period
+        inner = make_controller(config.law, config.controller_params, T, config.plant.valve_limit)
+        try:
+            result = simulate(config, controller=_Watchdog(inner, math.radians(abort_error_deg), T))
+        except _Unstable as exc:
+            stopped_at = min(config.duration, math.ceil((exc.time_s + ABORT_GRACE_S) / T) * T)
+            status = "unstable"
+            note = f"|e| > {abort_error_deg:g} deg at t = {exc.time_s:.2f} s; stopped at {stopped_at:.2f} s"
+            if stopped_at < config.duration:
+                config = dataclasses.replace(config, duration=stopped_at)
+            result = simulate(config)
+    if status == "ok" and not result.metrics.get("finite", True):
+        status, note = "diverged", "non-finite error or command"
+    return result, status, note, stopped_at
+
+
 def run_one(spec: RunSpec, record: Callable | None = None, output_dir: str | Path | None = None,
             abort_error_deg: float | None = ABORT_ERROR_DEG) -> RunOutcome:
     """Simulate one run (never raises: a failure is an outcome with status 'failed')."""
-    from ..core.closed_loop import simulate
     from ..core.config_files import experiment_from_files
-    from ..core.controllers import make_controller
 
     started = time.perf_counter()
     outcome = RunOutcome(spec, "ok")
     try:
         config = experiment_from_files(list(spec.params_files), duration=spec.duration, law=spec.law,
                                        payload_kg=spec.payload_kg)
-        result = None
-        if abort_error_deg is not None:
-            T = config.timing.sample_period
-            inner = make_controller(config.law, config.controller_params, T, config.plant.valve_limit)
-            try:
-                result = simulate(config, controller=_Watchdog(inner, math.radians(abort_error_deg), T))
-            except _Unstable as exc:
-                stop = min(spec.duration, math.ceil((exc.time_s + ABORT_GRACE_S) / T) * T)
-                outcome.status = "unstable"
-                outcome.stopped_at_s = stop
-                outcome.note = (f"|e| > {abort_error_deg:g} deg at t = {exc.time_s:.2f} s; "
-                                f"stopped at {stop:.2f} s")
-                if stop < spec.duration:
-                    config = dataclasses.replace(config, duration=stop)
-                result = simulate(config)
-        else:
-            result = simulate(config)
+        result, outcome.status, outcome.note, outcome.stopped_at_s = simulate_guarded(config, abort_error_deg)
         outcome.metrics = dict(result.metrics)
         outcome.metrics["gains"] = spec.gains
-        if outcome.status == "ok" and not result.metrics.get("finite", True):
-            outcome.status = "diverged"
-            outcome.note = "non-finite error or command"
         outcome.series = {k: np.asarray(result.series[k]) for k in FIGURE_SERIES if k in result.series}
         if record is not None and output_dir is not None:
             path = Path(output_dir) / "runs" / f"{spec.slug}.mcap"
@@ -249,48 +257,32 @@ def format_progress(done: int, total: int, outcome: RunOutcome, elapsed: float) 
 
 def run_comparison(specs: Sequence[RunSpec], jobs: int | None = None, record: Callable | None = None,
                    output_dir: str | Path | None = None, progress: Callable[[str], None] | None = print,
-                   abort_error_deg: float | None = ABORT_ERROR_DEG) -> list[RunOutcome]:
-    """Run ``specs`` in ``jobs`` processes (default os.cpu_count(); 1 = in this process).
+                   abort_error_deg: float | None = ABORT_ERROR_DEG, executor=None) -> list[RunOutcome]:
+    """Run ``specs`` in ``jobs`` processes (default os.cpu_count(); 1 = in this process), or on
+    ``executor`` (see :mod:`circhyd_ros.report.executor`).
 
     ``progress(line)`` gets one line per finished run, with an ETA.  Outcomes come back in the
     order of ``specs``.
     """
-    jobs = max(1, min(int(jobs or os.cpu_count() or 1), len(specs) or 1))
+    from .executor import run_all
+
     if record is not None and output_dir is None:
         raise ValueError("a record hook needs an output directory for the recordings")
     work = [(spec, record, None if output_dir is None else str(output_dir), abort_error_deg) for spec in specs]
     started = time.perf_counter()
-    outcomes: list[RunOutcome | None] = [None] * len(specs)
+    done = 0
 
-    def report(i: int, outcome: RunOutcome, done: int) -> None:
-        outcomes[i] = outcome
+    def report(i: int, outcome: RunOutcome) -> None:
+        nonlocal done
+        done += 1
         if progress is not None:
             progress(format_progress(done, len(specs), outcome, time.perf_counter() - started))
 
-    if jobs == 1:
-        for i, job in enumerate(work):
-            report(i, _run_job(job), i + 1)
-        return outcomes  # type: ignore[return-value]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
+    def failed(i: int, exc: BaseException) -> RunOutcome:
+        return RunOutcome(specs[i], "failed", note=f"worker failed: {type(exc).__name__}: {exc}")
 
-    # spawn: no fork of a process that may hold rclpy/DDS threads
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(_run_job, job): i for i, job in enumerate(work)}
-        try:
-            for done, future in enumerate(as_completed(futures), start=1):
-                i = futures[future]
-                try:
-                    outcome = future.result()
-                except (BrokenProcessPool, Exception) as exc:  # noqa: BLE001 - a worker died
-                    outcome = RunOutcome(specs[i], "failed", note=f"worker failed: {type(exc).__name__}: {exc}")
-                report(i, outcome, done)
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
-    return outcomes  # type: ignore[return-value]
+    return run_all(_run_job, work, executor=executor, jobs=max(1, int(jobs or os.cpu_count() or 1)),
+                   on_done=report, on_error=failed)
 
 
 # ---------------------------------------------------------------------------------------------
