@@ -436,3 +436,44 @@ class ReducedPlant(SampledPlant):
         self._x = x
         self._t = self._timing.sample_period * round(t / self._timing.sample_period)
         return tuple(x)
+
+
+#: Plant parameters known to a stated relative accuracy (``leakage`` scales C_i and C_e together).
+UNCERTAIN_PARAMETERS = ("bulk_modulus", "supply_pressure", "inertia", "viscous_damping", "leakage")
+
+
+def perturbed_parameters(p: PlantParameters, factors: dict[str, float]) -> PlantParameters:
+    """``p`` with each named parameter (:data:`UNCERTAIN_PARAMETERS` or any field) multiplied.
+
+    The valve's orifice C_d w of (1) is a property of the valve, not of the supply: a supply
+    pressure scaled by f scales the flow gain K_q0 of (4) by sqrt(f).
+    """
+    changes: dict[str, float] = {}
+    for name, f in factors.items():
+        if name == "leakage":
+            changes["internal_leakage"] = p.internal_leakage * f
+            changes["external_leakage"] = p.external_leakage * f
+        else:
+            changes[name] = getattr(p, name) * f
+            if name == "supply_pressure":
+                changes["flow_gain"] = p.flow_gain * math.sqrt(f)
+    return p.updated(changes)
+
+
+def generalized_parameter_ranges(nominal: PlantParameters, relative: float = 0.3,
+                                 payload_kg: tuple[float, float] = (0.0, 20.0),
+                                 names: tuple[str, ...] = UNCERTAIN_PARAMETERS) -> tuple[tuple[float, float], ...]:
+    """[min, max] of phi_1, phi_2, phi_3 of (9) over ``names`` within +-``relative`` and the payload range.
+
+    phi_i of (9) is monotone in each of beta_e, K_q (via P_s), J, B_t, C_i, so its extremes lie
+    on the corners of the box: all 2^(n+1) of them are evaluated.
+    """
+    lows: list[float] = [math.inf] * 3
+    highs: list[float] = [-math.inf] * 3
+    for corner in range(2 ** (len(names) + 1)):
+        factors = {n: (1.0 + relative) if corner >> i & 1 else (1.0 - relative) for i, n in enumerate(names)}
+        mass = payload_kg[1] if corner >> len(names) & 1 else payload_kg[0]
+        g = generalized_parameters(perturbed_parameters(nominal.updated({"payload_mass_kg": mass}), factors))
+        for i, v in enumerate((g.phi_1, g.phi_2, g.phi_3)):
+            lows[i], highs[i] = min(lows[i], v), max(highs[i], v)
+    return tuple(zip(lows, highs))
