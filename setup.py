@@ -31,6 +31,7 @@ setup(
             'recorder = circhyd_ros.ros.recorder_node:main',
             'replay = circhyd_ros.ros.replay_node:main',
             'reevaluate = circhyd_ros.cli.reevaluate:main',
+            'robustness = circhyd_ros.cli.robustness:main',
         ],
     },
 )
