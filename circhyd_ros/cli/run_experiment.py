@@ -5,8 +5,9 @@
 ``--engine core`` runs the pure-core simulation; ``--engine ros`` runs the plant, filter and
 controller nodes in one process (lock-step by default, ``--realtime`` for wall clock).  Both take
 the parameter files' physical, sensor, filter, timing, reference and controller values; the ROS
-engine also gives each node its own parameters from them (watchdog timeouts, ``clock_period``,
-``joint_name``...), which the pure core has no use for.
+engine hands the files to the nodes as ``ros2 run ... --params-file`` does (so the node-only
+parameters, watchdog timeouts, ``clock_period``, ``joint_name``..., apply too) and sets what the
+command line decides (law, payload, seed, lock-step) as parameter overrides.
 """
 from __future__ import annotations
 
@@ -18,18 +19,16 @@ import time
 from pathlib import Path
 
 from circhyd_ros.core.closed_loop import SimulationResult, simulate
-from circhyd_ros.core.config_files import experiment_from_files, load_groups, set_values
-from circhyd_ros.core.controllers import CONTROLLERS
+from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.core.metrics import METRIC_ROWS
-from circhyd_ros.core.params import ParameterError, ParameterGroup
-
-NODES = ("plant_sim", "angle_filter", "controller")
+from circhyd_ros.core.params import ParameterError
+from circhyd_ros.ros.node_params import experiment_from_files
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="run_experiment", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
+    parser.add_argument("--controller", choices=sorted(LAWS), default=None,
                         help="control law (default: the params file's, else afsmc)")
     parser.add_argument("--payload-kg", type=float, default=None, help="payload mass (Case 2: 10)")
     parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds")
@@ -57,24 +56,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.engine == "ros" and args.plant_model != "nonlinear":
         parser.error("--engine ros simulates the nonlinear plant only: use --engine core for --plant-model reduced")
     return args
-
-
-def node_parameters(paths: list[Path], plant_valve_limit: float) -> dict[str, ParameterGroup]:
-    """Each node's own parameters from the parameter files, for ``--engine ros`` (watchdog
-    timeouts, clock_period, joint_name...; the pure core has no nodes and no use for them).
-
-    The experiment sets the plant's lockstep (``--realtime``) and the controller's law
-    (``--controller``, else the file's); a controller valve_limit other than the plant's
-    plant.valve_limit is an error (one valve, one limit), and so are joint names that differ
-    (``run_graph`` says so before it starts anything).
-    """
-    groups = {node: load_groups(paths, node)[""] for node in NODES}
-    limit = set_values(paths, "controller")[""].get("valve_limit")
-    if limit is not None and float(limit) != plant_valve_limit:
-        raise ParameterError(f"controller valve_limit ({float(limit):g} V) differs from plant_sim "
-                             f"plant.valve_limit ({plant_valve_limit:g} V): an experiment has one valve and one "
-                             "limit, set plant.valve_limit")
-    return groups
 
 
 class Progress:
@@ -137,7 +118,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = experiment_from_files(paths, duration=args.duration, law=args.controller, payload_kg=args.payload_kg,
                                        seed=args.seed, plant_model=args.plant_model)
-        local = node_parameters(paths, config.plant.valve_limit) if args.engine == "ros" else None
     except (ParameterError, ValueError) as exc:
         print(f"run_experiment: {exc}", file=sys.stderr)
         return 2
@@ -162,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from circhyd_ros.ros.graph import run_graph
             result = run_graph(config, realtime=args.realtime, progress=progress, record_dir=args.output,
-                               compression=args.compression, node_parameters=local)
+                               compression=args.compression, params_files=paths)
     except KeyboardInterrupt:
         print("run_experiment: interrupted", file=sys.stderr)
         return 130

@@ -20,9 +20,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..core.control.registry import LAWS
 from .formatting import csv_text, json_safe
-
-LAWS = ("afsmc", "asmc", "smc", "pid")
 
 #: Reference trajectories of the matrix: ReferenceParameters changes by name.
 TRAJECTORIES: dict[str, dict[str, Any]] = {
