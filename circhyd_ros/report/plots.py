@@ -108,10 +108,12 @@ ADAPTATION_PANELS = (
 
 
 def adaptation_figure(series: Mapping[str, np.ndarray], title: str | None = None, *,
+                      truth: Sequence[float] | None = None,
                       figsize: Sequence[float] | None = None, dpi: float | None = None) -> Figure:
     """Parameter estimates phi_hat_1..3 and the proportional gain k_fs over time, like Fig. 8.
 
-    Four axes (2 x 2), one line each: the scales differ by orders of magnitude.
+    Four axes (2 x 2), one line each: the scales differ by orders of magnitude.  ``truth``: the
+    plant's phi_1, phi_2, phi_3 of (9) (``generalized_parameters``), drawn dashed on the first three.
     """
     _need(series, "time", *(name for name, _ in ADAPTATION_PANELS))
     t = np.asarray(series["time"], dtype=float)
@@ -121,10 +123,16 @@ def adaptation_figure(series: Mapping[str, np.ndarray], title: str | None = None
         values = np.asarray(series[name], dtype=float)
         ax.plot(t, values, color="tab:green" if name == "proportional_gain" else "tab:purple", linewidth=1.0,
                 label=name)
+        shown = [values]
+        index = ADAPTATION_PANELS.index((name, label))
+        if truth is not None and index < 3:
+            ax.axhline(truth[index], color="black", linestyle="--", linewidth=1.0, label=f"plant phi_{index + 1}")
+            shown.append(np.array([truth[index]]))
+            ax.legend(fontsize="x-small")
         ax.set_ylabel(label)
         ax.grid(True, linewidth=0.3)
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3), useOffset=False)
-        _finite_limits(ax, values)
+        _finite_limits(ax, *shown)
     for ax in axes[2:]:
         ax.set_xlabel("time (s)")
     fig.suptitle(title or "parameter estimates and self-tuned proportional gain")

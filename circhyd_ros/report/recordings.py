@@ -35,13 +35,15 @@ def has_adaptation(series: Mapping[str, Any]) -> bool:
 
 
 def run_figures(source: str | Path | Mapping[str, Any], output_dir: str | Path, *, namespace: str | None = None,
-                title: str | None = None, reevaluated: bool = False) -> dict[str, Path]:
+                title: str | None = None, reevaluated: bool = False,
+                phi_true: Sequence[float] | None = None) -> dict[str, Path]:
     """Write ``tracking.png`` (Fig. 7) and ``adaptation.png`` (Fig. 8) of one run into ``output_dir``.
 
     ``source`` is a recording (path to an MCAP file) or series named as closed_loop.SERIES.
     ``adaptation.png`` is skipped when the controller diagnostics were not recorded.  Returns
     {"tracking": path, "adaptation": path} for the files written.  Raises RecordingError for an
     unreadable recording.  ``reevaluated`` draws reevaluate's commands and estimates.
+    ``phi_true``: the plant's phi of (9), dashed in ``adaptation.png``.
     """
     series = series_from_recording(source, namespace, reevaluated) if isinstance(source, (str, Path)) else source
     out = Path(output_dir)
@@ -50,7 +52,8 @@ def run_figures(source: str | Path | Mapping[str, Any], output_dir: str | Path, 
     written = {"tracking": save_png(tracking_figure(series, title), out / "tracking.png")}
     if has_adaptation(series):
         written["adaptation"] = save_png(adaptation_figure(series, title and f"{title}\nparameter estimates "
-                                                                             f"and proportional gain"),
+                                                                             f"and proportional gain",
+                                                            truth=phi_true),
                                          out / "adaptation.png")
     return written
 

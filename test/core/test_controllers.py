@@ -26,7 +26,8 @@ ADAPTIVE_LAWS = [law for law, cls in LAWS.items() if getattr(cls, "adaptive", Fa
 
 SLIDING = dict(c1=3600.0, c2=120.0, switching_gain=5.0e-3, boundary_layer=0.5,
                phi_1_initial=1.1e-6, phi_2_initial=0.37, phi_3_initial=4.8e-4)
-ADAPTIVE = dict(gamma_1=1.0e-12, gamma_2=1.0e-7, gamma_3=1.0e-10,
+# (19), (21) as printed: the robust-adaptive remedies off (test_robust_adaptation.py tests them).
+ADAPTIVE = dict(integral_gain=0.0, adaptation_filter_hz=0.0, e_modification=0.0, gamma_1=1.0e-12, gamma_2=1.0e-7, gamma_3=1.0e-10,
                 phi_1_min=1.1e-7, phi_1_max=1.1e-5, phi_2_min=0.037, phi_2_max=3.7,
                 phi_3_min=4.8e-5, phi_3_max=4.8e-3, adaptation_dead_zone=0.0)
 FUZZY = dict(sliding_surface_scale=50.0, sliding_rate_scale=5000.0, gain_min=1.0e-4, gain_max=4.0e-4,

@@ -52,7 +52,8 @@ DURATION = 0.5
 
 def adaptive_params(cls, phi):
     common = dict(c1=C1, c2=C2, switching_gain=ETA, boundary_layer=SIGMA,
-                  gamma_1=GAMMA[0], gamma_2=GAMMA[1], gamma_3=GAMMA[2], adaptation_dead_zone=0.0)
+                  gamma_1=GAMMA[0], gamma_2=GAMMA[1], gamma_3=GAMMA[2], adaptation_dead_zone=0.0,
+                  integral_gain=0.0, adaptation_filter_hz=0.0, e_modification=0.0)   # (19) as printed
     for i, value in enumerate(phi, start=1):   # start at half the truth, bounds two decades wide
         common.update({f"phi_{i}_initial": 0.5 * value, f"phi_{i}_min": value / 100.0,
                        f"phi_{i}_max": min(value * 100.0, 10.0)})
@@ -73,8 +74,8 @@ class SecondDerivativeRegressor(Asmc):
 class FlippedAdaptation(Asmc):
     """(19) with the wrong sign."""
 
-    def _adapt(self, psi_1, psi_2, psi_3):
-        super()._adapt(-psi_1, -psi_2, -psi_3)
+    def _adapt(self, s, regressors):
+        super()._adapt(-s, regressors)
 
 
 def lyapunov_run(controller_cls, params_cls, plant_params):

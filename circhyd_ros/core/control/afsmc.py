@@ -5,7 +5,7 @@ import math
 from dataclasses import dataclass
 
 from ..fuzzy import normalized_gain
-from ..params import quantity
+from ..params import quantity, redefault
 from .sliding_mode import AdaptiveParameters, SlidingModeController
 
 
@@ -13,6 +13,7 @@ from .sliding_mode import AdaptiveParameters, SlidingModeController
 class AfsmcParameters(AdaptiveParameters):
     """AFSMC (25): adaptive law plus the fuzzy proportional gain k_fs of (22), Table 1."""
 
+    integral_gain: float = redefault(AdaptiveParameters, "integral_gain", 2.0e5)
     sliding_surface_scale: float = quantity(
         150.0, "s that maps to 1 on the normalized fuzzy input axis (Fig. 3)", "rad/s^2", 1.0e-9, 1.0e9)
     sliding_rate_scale: float = quantity(

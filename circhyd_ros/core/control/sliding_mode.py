@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..differentiators import StateEstimate
-from ..params import ParameterGroup, quantity
+from ..params import ParameterGroup, quantity, redefault
 from ..reference import ReferenceSample
 from .base import ControlOutput, Controller, saturation
 
@@ -27,6 +27,13 @@ class SlidingModeParameters(ParameterGroup):
 
     c1: float = quantity(37000.0, "Sliding surface (11) coefficient c_1", "1/s^2", 0.0, 1.0e7)
     c2: float = quantity(105.0, "Sliding surface (11) coefficient c_2", "1/s", 0.0, 1.0e5)
+    integral_gain: float = quantity(
+        0.0, "c_0 of an integral term c_0 int(e_1) dt added to the sliding surface (11) (frozen while the "
+        "valve is clamped); needs c_0 < c_1 c_2 (Hurwitz). 0 gives (11) as printed", "1/s^3", 0.0, 1.0e8)
+    desired_compensation: bool = quantity(
+        False, "Desired compensation (Sadegh and Horowitz): phi_2, phi_3 of (14) multiply dtheta_d, d2theta_d "
+        "instead of x2, x3, and the adaptation (19) uses the regressor (d3theta_d, dtheta_d, d2theta_d), free "
+        "of the sensor noise x2, x3 carry. false gives (14), (19) as printed")
     switching_gain: float = quantity(2.5e-3, "Switching gain eta_s of (15); must exceed the bound D of d_t",
                                      "V", 0.0, 10.0)
     boundary_layer: float = quantity(34.0, "Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15)",
@@ -38,6 +45,12 @@ class SlidingModeParameters(ParameterGroup):
     phi_3_initial: float = quantity(4.8e-4, "phi_3 of (9) used by (14) (the estimate at start when adaptive); "
                                     "Table 2 implies 4.8e-4, Table 3 prints 9.6e-3", "V*s^2/rad", 0.0, 10.0)
 
+    def cross_field_problems(self) -> list[str]:
+        if self.integral_gain >= self.c1 * self.c2:
+            return [f"integral_gain ({self.integral_gain:g}) must be below c1 * c2 ({self.c1 * self.c2:g}): "
+                    "s^3 + c2 s^2 + c1 s + c0 must be Hurwitz"]
+        return []
+
 
 @dataclass(frozen=True)
 class AdaptiveParameters(SlidingModeParameters):
@@ -46,19 +59,32 @@ class AdaptiveParameters(SlidingModeParameters):
     gamma_1: float = quantity(1.0e-11, "Adaptation rate gamma_1 of (19)", "", 0.0, 1.0)
     gamma_2: float = quantity(3.0e-5, "Adaptation rate gamma_2 of (19)", "", 0.0, 1.0)
     gamma_3: float = quantity(2.3e-11, "Adaptation rate gamma_3 of (19)", "", 0.0, 1.0)
-    phi_1_min: float = quantity(1.1e-7, "Projection (21) lower bound of phi_1", "V*s^3/rad", 0.0, 1.0)
-    phi_1_max: float = quantity(1.1e-5, "Projection (21) upper bound of phi_1", "V*s^3/rad", 0.0, 1.0)
-    phi_2_min: float = quantity(3.7e-2, "Projection (21) lower bound of phi_2", "V*s/rad", 0.0, 100.0)
-    phi_2_max: float = quantity(3.7, "Projection (21) upper bound of phi_2", "V*s/rad", 0.0, 100.0)
-    phi_3_min: float = quantity(4.8e-5, "Projection (21) lower bound of phi_3", "V*s^2/rad", 0.0, 10.0)
-    phi_3_max: float = quantity(9.6e-4, "Projection (21) upper bound of phi_3", "V*s^2/rad", 0.0, 10.0)
+    # Projection (21): phi of (9) over beta_e, P_s, J_l, B_t and leakage each +-30 % and a payload of
+    # 0-20 kg (plant.generalized_parameter_ranges), rounded outwards.
+    phi_1_min: float = quantity(5.3e-7, "Projection (21) lower bound of phi_1", "V*s^3/rad", 0.0, 1.0)
+    phi_1_max: float = quantity(2.9e-5, "Projection (21) upper bound of phi_1", "V*s^3/rad", 0.0, 1.0)
+    phi_2_min: float = quantity(0.32, "Projection (21) lower bound of phi_2", "V*s/rad", 0.0, 100.0)
+    phi_2_max: float = quantity(0.46, "Projection (21) upper bound of phi_2", "V*s/rad", 0.0, 100.0)
+    phi_3_min: float = quantity(2.9e-4, "Projection (21) lower bound of phi_3", "V*s^2/rad", 0.0, 10.0)
+    phi_3_max: float = quantity(7.8e-3, "Projection (21) upper bound of phi_3", "V*s^2/rad", 0.0, 10.0)
+    phi_2_initial: float = redefault(SlidingModeParameters, "phi_2_initial", 0.34)
     adaptation_dead_zone: float = quantity(
         100.0, "Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): "
         "sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat "
         "(bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly", "rad/s^2", 0.0, 1.0e6)
+    adaptation_filter_hz: float = quantity(
+        10.0, "Cut-off of one first-order low-pass applied alike to s and the regressors of (19) before their "
+        "product, so that the sensor noise both carry (through e3) does not bias phi_hat; 0 = (19) as printed",
+        "Hz", 0.0, 1.0e3)
+    sigma_modification: float = quantity(
+        0.0, "sigma-modification (Ioannou): leakage -sigma (phi_hat - phi(0)) added to (19), bounding phi_hat "
+        "without persistent excitation; 0 gives (19) as printed", "1/s", 0.0, 1.0e3)
+    e_modification: float = quantity(
+        1.0e-3, "e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; "
+        "0 gives (19) as printed", "s/rad", 0.0, 1.0e3)
 
     def cross_field_problems(self) -> list[str]:
-        out = []
+        out = super().cross_field_problems()
         for i in (1, 2, 3):
             lo, x0, hi = (getattr(self, f"phi_{i}_{k}") for k in ("min", "initial", "max"))
             if not lo <= hi:
@@ -83,11 +109,15 @@ class SlidingModeController(Controller):
         self.phi_hat = [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
         self._s_prev: float | None = None
         self._s_rate = 0.0
+        self._error_integral = 0.0
+        self._adaptation_inputs: list[float] | None = None   # low-passed s, psi_1..3 of (19)
 
     def reset_memory(self) -> None:
-        """Clear the ds/dt backward difference and its low-pass; keep phi_hat (bounded by (21))."""
+        """Clear the ds/dt backward difference and the low-passes; keep phi_hat (bounded by (21))
+        and the integral of e1."""
         self._s_prev = None
         self._s_rate = 0.0
+        self._adaptation_inputs = None
 
     def set_params(self, params: SlidingModeParameters) -> None:
         super().set_params(params)
@@ -106,20 +136,28 @@ class SlidingModeController(Controller):
         e1 = reference.angle - x1                                   # (10)
         e2 = reference.velocity - x2
         e3 = reference.acceleration - x3
-        s = p.c1 * e1 + p.c2 * e2 + e3                              # (11)
+        c0 = p.integral_gain
+        s = c0 * self._error_integral + p.c1 * e1 + p.c2 * e2 + e3  # (11), plus c0 int(e1) if c0 > 0
         s_rate = self._sliding_rate(s)
-        regressor_1 = p.c1 * e2 + p.c2 * e3 + reference.jerk        # third derivative, see module doc
+        regressor_1 = c0 * e1 + p.c1 * e2 + p.c2 * e3 + reference.jerk  # third derivative, see module doc
         ph1, ph2, ph3 = self.phi_hat
-        u_eq = ph1 * regressor_1 + ph2 * x2 + ph3 * x3              # (14)
+        if p.desired_compensation:   # Sadegh-Horowitz: the regressor on theta_d, free of the noise in x2, x3
+            psi = (reference.jerk, reference.velocity, reference.acceleration)
+            u_eq = ph1 * regressor_1 + ph2 * psi[1] + ph3 * psi[2]
+        else:
+            psi = (regressor_1, x2, x3)
+            u_eq = ph1 * regressor_1 + ph2 * x2 + ph3 * x3          # (14)
         k = self._proportional_gain(s, s_rate)
         sigma = p.boundary_layer
         switching = saturation(s / sigma) if sigma > 0.0 else (math.copysign(1.0, s) if s else 0.0)
         u_ap = k * s + p.switching_gain * switching                 # (15), (23)-(24)
         u = u_eq + u_ap                                             # (16), (25)
+        if c0 > 0.0 and (abs(u) < self.valve_limit or u * e1 < 0.0):
+            self._error_integral += self.sample_period * e1         # frozen while it winds the clamp up
         if self.adaptive:
             delta = p.adaptation_dead_zone
             s_delta = s - delta * saturation(s / delta) if delta > 0.0 else s
-            self._adapt(s_delta * regressor_1, s_delta * x2, s_delta * x3)
+            self._adapt(*self._adaptation_filter(s_delta, psi))
         return ControlOutput(self._clamp(u), u, e1, s, s_rate, (ph1, ph2, ph3), k, u_eq, u_ap)
 
     def _sliding_rate(self, s: float) -> float:
@@ -132,14 +170,41 @@ class SlidingModeController(Controller):
         self._s_prev = s
         return self._s_rate
 
-    def _adapt(self, psi_1: float, psi_2: float, psi_3: float) -> None:
-        """Adaptive law (19) under the projection (21), integrated over one sample (Euler)."""
+    def _adaptation_filter(self, s: float, psi: tuple[float, float, float]) -> tuple[float, tuple]:
+        """s and the regressors through one first-order low-pass (``adaptation_filter_hz``; 0: as given).
+
+        Sensor noise reaches both s (through e3) and psi_1 (through c2 e3): their product in (19)
+        has a mean ~ c2 var(e3) that drifts phi_hat_1 upwards.  The same low-pass on both keeps
+        the tracking content and divides that bias by about filter bandwidth / noise bandwidth.
+        """
+        f = self._params.adaptation_filter_hz
+        if f <= 0.0:
+            return s, psi
+        x = (s, *psi)
+        if self._adaptation_inputs is None:
+            self._adaptation_inputs = list(x)
+        else:
+            a = self.sample_period / (self.sample_period + 1.0 / (2.0 * math.pi * f))
+            self._adaptation_inputs = [y + a * (v - y) for y, v in zip(self._adaptation_inputs, x)]
+        y = self._adaptation_inputs
+        return y[0], (y[1], y[2], y[3])
+
+    def _adapt(self, s: float, regressors: tuple[float, float, float]) -> None:
+        """Adaptive law (19) under the projection (21), integrated over one sample (Euler).
+
+        With leakage: d phi_hat_i/dt = gamma_i s psi_i - (sigma + nu |s|) (phi_hat_i - phi_i(0)),
+        sigma-modification (sigma = ``sigma_modification``) and e-modification (nu =
+        ``e_modification``); both 0 give (19) as printed.
+        """
         p = self._params
         T = self.sample_period
         bounds = ((p.phi_1_min, p.phi_1_max), (p.phi_2_min, p.phi_2_max), (p.phi_3_min, p.phi_3_max))
-        rates = (p.gamma_1 * psi_1, p.gamma_2 * psi_2, p.gamma_3 * psi_3)
-        for i, ((lo, hi), rate) in enumerate(zip(bounds, rates)):
+        initial = (p.phi_1_initial, p.phi_2_initial, p.phi_3_initial)
+        leak = p.sigma_modification + p.e_modification * abs(s)
+        gammas = (p.gamma_1, p.gamma_2, p.gamma_3)
+        for i, (lo, hi) in enumerate(bounds):
             value = self.phi_hat[i]
+            rate = gammas[i] * s * regressors[i] - leak * (value - initial[i])
             if not math.isfinite(rate):
                 continue                                            # never let a NaN/inf into phi_hat
             if (value >= hi and rate > 0.0) or (value <= lo and rate < 0.0):
