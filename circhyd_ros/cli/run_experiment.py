@@ -166,7 +166,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"wrote {path}")
             if "recording" in result.metrics:
                 from circhyd_ros.report.recordings import run_figures
-                for path in run_figures(Path(result.metrics["recording"]["path"]), args.output).values():
+                figures = run_figures(Path(result.metrics["recording"]["path"]), args.output,
+                                      phi_true=result.metrics.get("phi_true"))
+                for path in figures.values():
                     print(f"wrote {path}")
         except OSError as exc:
             print(f"run_experiment: cannot write to {args.output}: {exc}", file=sys.stderr)

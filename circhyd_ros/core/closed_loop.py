@@ -19,7 +19,7 @@ from .differentiators import make_differentiator
 from .metrics import evaluation_start, tracking_metrics
 from .params import (FilterParameters, ParameterGroup, PlantParameters, ReferenceParameters,
                      SensorParameters, TimingParameters)
-from .plant import NonlinearPlant, ReducedPlant
+from .plant import NonlinearPlant, ReducedPlant, generalized_parameters
 from .reference import trajectory_from_params
 from .sensor import AngleSensor
 
@@ -149,11 +149,16 @@ def experiment_metrics(config: ExperimentConfig, series: dict[str, np.ndarray],
                                window_start=None if present is None else evaluation_start(config.duration))
     if present is not None:
         metrics["samples_missing"] = int(present.size - np.count_nonzero(present))
+    truth = generalized_parameters(config.plant)
+    phi_true = (truth.phi_1, truth.phi_2, truth.phi_3)
+    phi_final = [float(series[f"phi_hat_{i}"][keep][-1]) for i in (1, 2, 3)]
     metrics.update({
         "controller": config.law,
         "payload_kg": config.plant.payload_mass_kg,
         "duration_s": config.duration,
-        "phi_hat_final": [float(series[f"phi_hat_{i}"][keep][-1]) for i in (1, 2, 3)],
+        "phi_hat_final": phi_final,
+        "phi_true": list(phi_true),          # phi of (9) for this plant and payload
+        "phi_hat_relative_error_final": [abs(h - v) / v for h, v in zip(phi_final, phi_true)],
         "k_fs_final": float(series["proportional_gain"][keep][-1]),
     })
     return metrics

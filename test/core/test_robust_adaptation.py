@@ -106,3 +106,15 @@ def test_desired_compensation_uses_the_reference_in_the_equivalent_control():
         out[desired] = c.update(x, ref).equivalent - ph1 * (p.c1 * (1.0 - 5.0) + p.c2 * (2.0 - 7.0))
     assert out[False] == pytest.approx(ph2 * 5.0 + ph3 * 7.0)
     assert out[True] == pytest.approx(ph2 * 1.0 + ph3 * 2.0)
+
+
+def test_metrics_report_the_plants_phi_and_the_estimates_error():
+    from circhyd_ros.core.closed_loop import ExperimentConfig, simulate
+
+    config = ExperimentConfig(law="asmc", duration=0.2, plant=PlantParameters(payload_mass_kg=10.0))
+    m = simulate(config).metrics
+    g = generalized_parameters(config.plant)
+    assert m["phi_true"] == [g.phi_1, g.phi_2, g.phi_3]
+    assert m["phi_hat_relative_error_final"] == pytest.approx(
+        [abs(h - v) / v for h, v in zip(m["phi_hat_final"], m["phi_true"])])
+    assert m["phi_hat_relative_error_final"][0] > 0.5      # phi_hat_1(0) is the no-payload value

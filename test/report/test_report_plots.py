@@ -43,6 +43,16 @@ def test_adaptation_figure_has_one_curve_per_parameter(analytic, tmp_path):
     assert png_size(save_png(fig, tmp_path / "adaptation.png")) == (800, 500)
 
 
+def test_adaptation_figure_draws_the_plants_phi_dashed(analytic):
+    truth = (1.14e-6, 0.371, 4.85e-4)
+    fig = adaptation_figure(analytic, truth=truth)
+    for ax, value in zip(fig.axes[:3], truth):
+        dashed = [line for line in curves(ax) if line.get_linestyle() == "--"]
+        assert len(dashed) == 1 and list(dashed[0].get_ydata()) == [value, value]
+        assert ax.get_ylim()[0] <= value <= ax.get_ylim()[1]
+    assert len(curves(fig.axes[3])) == 1
+
+
 def test_comparison_figure_overlays_every_run(analytic, tmp_path):
     other = dict(analytic, angle=analytic["angle"] * 0.9)
     runs = [("PID", analytic), ("SMC", other), ("AFSMC", analytic)]
