@@ -15,12 +15,15 @@ class PidParameters(ParameterGroup):
     """PID baseline of Sec. IV on e = theta_d - x1.
 
     Tuned default: the plant is close to an integrator (velocity ~ u / phi_2), so PI already makes
-    the loop type 2; derivative action only amplified sensor noise.  The paper's gains are in
+    the loop type 2; derivative action only amplified sensor noise.  k_p = 4, k_i = 500 hold the
+    whole robustness matrix (docs/robustness.md): k_p = 6, k_i = 1000 tracked the paper's sine
+    to 0.03 deg but drove the joint to the end stops with 10 kg on a gait and 20 kg on the sine
+    (the payload lowers the lightly damped hydraulic resonance).  The paper's gains are in
     config/paper_gains.yaml.
     """
 
-    kp: float = quantity(6.0, "Proportional gain", "V/rad", 0.0, 1.0e5)
-    ki: float = quantity(1000.0, "Integral gain", "V/(rad*s)", 0.0, 1.0e6)
+    kp: float = quantity(4.0, "Proportional gain", "V/rad", 0.0, 1.0e5)
+    ki: float = quantity(500.0, "Integral gain", "V/(rad*s)", 0.0, 1.0e6)
     kd: float = quantity(0.0, "Derivative gain", "V*s/rad", 0.0, 1.0e3)
     derivative_time_constant: float = quantity(2.0e-3, "First-order filter on the derivative term", "s",
                                                0.0, 1.0)
