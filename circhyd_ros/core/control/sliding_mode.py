@@ -73,7 +73,7 @@ class AdaptiveParameters(SlidingModeParameters):
         "sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat "
         "(bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly", "rad/s^2", 0.0, 1.0e6)
     adaptation_filter_hz: float = quantity(
-        10.0, "Cut-off of one first-order low-pass applied alike to s and the regressors of (19) before their "
+        50.0, "Cut-off of one first-order low-pass applied alike to s and the regressors of (19) before their "
         "product, so that the sensor noise both carry (through e3) does not bias phi_hat; 0 = (19) as printed",
         "Hz", 0.0, 1.0e3)
     sigma_modification: float = quantity(
