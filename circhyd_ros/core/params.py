@@ -17,6 +17,12 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 
+#: The longest list parameter accepted (a reference of more terms is not a joint trajectory).
+MAX_LIST_LENGTH = 64
+#: The reference's peak |theta_d| must stay this far inside the default end stops.
+REFERENCE_END_STOP_MARGIN_DEG = 5.0
+
+
 class ParameterError(ValueError):
     """An invalid parameter value; the message names the parameter and what to fix."""
 
@@ -85,6 +91,8 @@ class ParameterSpec:
         elif kind is list:
             if not isinstance(value, (list, tuple)):
                 return f"{self.name} must be a list of numbers (got {value!r})"
+            if len(value) > MAX_LIST_LENGTH:
+                return f"{self.name} must hold at most {MAX_LIST_LENGTH} elements (got {len(value)})"
             for item in value:
                 if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
                     return f"{self.name} must hold finite numbers only (got {item!r})"
@@ -307,6 +315,16 @@ class PlantParameters(ParameterGroup):
         return self.flow_gain / math.sqrt(2.0 * ps / (self.oil_density * (1.0 + eps ** 3)))
 
     @property
+    def no_load_velocity(self) -> float:
+        """|dtheta/dt| at full valve (valve_limit) and no load, from (4)/(5): K_q0 K_v u_max / (A_1 R), rad/s."""
+        return self.flow_gain * self.valve_gain * self.valve_limit / (self.area_1 * self.curvature_radius)
+
+    @property
+    def stall_acceleration(self) -> float:
+        """|d2theta/dt2| with the full supply pressure on A_1 and no payload: P_s A_1 R / J_l, rad/s^2."""
+        return self.supply_pressure * self.area_1 * self.curvature_radius / self.inertia
+
+    @property
     def total_inertia(self) -> float:
         """J_l plus the payload's m l^2 (the J_l of (7) in Case 2)."""
         return self.inertia + self.payload_mass_kg * self.payload_lever_arm ** 2
@@ -393,4 +411,11 @@ class ReferenceParameters(ParameterGroup):
         n = {len(self.sines_amplitudes_deg), len(self.sines_frequencies_hz), len(self.sines_phases)}
         if len(n) != 1:
             return ["sines_amplitudes_deg, sines_frequencies_hz and sines_phases must have equal length"]
+        from .reference import peak_angle_bound_deg       # reference.py imports this module
+        stops = PlantParameters()
+        limit = min(-stops.end_stop_min, stops.end_stop_max) * 180.0 / math.pi - REFERENCE_END_STOP_MARGIN_DEG
+        peak = peak_angle_bound_deg(self)
+        if peak > limit:
+            return [f"the {self.kind} reference reaches {peak:.4g} deg (|offset_deg| plus its peak): it must stay "
+                    f"within the end stops minus {REFERENCE_END_STOP_MARGIN_DEG:g} deg, {limit:.4g} deg"]
         return []

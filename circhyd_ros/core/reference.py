@@ -98,6 +98,24 @@ class SmoothStep:
 GAIT_MEAN_DEG = 8.0
 GAIT_COSINES_DEG = [16.0, 2.5, -1.0]
 GAIT_SINES_DEG = [-6.0, -2.0, 0.5]
+#: max |hip flexion| of that curve (deg, gait_scale 1), sampled at 0.1 % of a stride.
+GAIT_PEAK_DEG = max(abs(FourierSeries(GAIT_MEAN_DEG, GAIT_COSINES_DEG, GAIT_SINES_DEG, 1.0).sample(i / 1000).angle)
+                    for i in range(1000))
+
+
+def peak_angle_bound_deg(p: ReferenceParameters) -> float:
+    """An upper bound of |theta_d| (deg) for ``p``: |offset_deg| plus the peak of the kind it names."""
+    if p.kind == "sine":
+        peak = p.amplitude_deg
+    elif p.kind == "step":
+        peak = max(abs(p.step_from_deg), abs(p.step_to_deg))      # the polynomial does not overshoot
+    elif p.kind == "gait":
+        peak = p.gait_scale * GAIT_PEAK_DEG
+    elif p.kind == "sines":
+        peak = sum(map(abs, p.sines_amplitudes_deg))
+    else:
+        raise ValueError(f"unknown trajectory kind {p.kind!r}")
+    return abs(p.offset_deg) + peak
 
 
 def trajectory_from_params(p: ReferenceParameters) -> Trajectory:

@@ -238,7 +238,8 @@ def test_sines_element_out_of_range_is_rejected_naming_the_element(name, values,
 
 def test_sines_elements_at_and_inside_the_scalar_bounds_are_accepted():
     amp, freq = _scalar("amplitude_deg"), _scalar("frequency_hz")
-    r = ReferenceParameters().updated({"kind": "sines", "sines_amplitudes_deg": [amp.low, 30, amp.high],
+    # (kind sine: under kind sines their sum, 90 deg, would exceed the whole reference's bound)
+    r = ReferenceParameters().updated({"sines_amplitudes_deg": [amp.low, 30, amp.high],
                                        "sines_frequencies_hz": [freq.low, 0.5, freq.high],
                                        "sines_phases": [0.0, -2.0, 3.0]})
     assert r.sines_amplitudes_deg == (amp.low, 30.0, amp.high)
