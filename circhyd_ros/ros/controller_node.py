@@ -60,6 +60,8 @@ the first estimate (``waiting`` before: no command is published).
 """
 from __future__ import annotations
 
+import math
+
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import JointState
@@ -74,7 +76,7 @@ from ..core.params import ReferenceParameters, TimingParameters, ValveLimitParam
 from ..core.reference import trajectory_from_params
 from . import cdr
 from . import interfaces as names
-from .health import (LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
+from .health import (ERROR, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
                      matched, steady_clock, steady_ns)
 from .node_params import NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
@@ -83,10 +85,14 @@ from .runtime import run_node, use_realtime_priority
 NODE_NAME = "controller"
 
 #: Kinds of rejected estimate (``rejected.<reason>``).
-REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
-                  "internal_error")
+REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "implausible",
+                  "stamp_implausible", "stamp_repeated", "stamp_backwards", "internal_error")
 #: Other counted events.
 EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands", "resends_answered")
+#: A stuck state (every estimate rejected, or the law's command held at 0 V) this many samples long is an ERROR.
+STUCK_SAMPLES = 100
+#: The law's |command| (V) above which a published 0 V counts as held.
+HELD_COMMAND_V = 1.0e-3
 
 
 class ControllerNode(LogsFinalCounters, Node):
@@ -107,17 +113,20 @@ class ControllerNode(LogsFinalCounters, Node):
         self._ramp_from_ns: int | None = None     # stamp of the first estimate after a watchdog trip
         self._last_command = 0.0
         self._last_exchange = LastExchange()        # the last estimate answered and its command
+        self._rejected_run = 0                      # consecutive estimates rejected
+        self._held_run = 0                          # consecutive commands held at 0 V while the law's is not
         self.updates = 0
         self.published = {names.REFERENCE: 0, names.CONTROLLER_DIAGNOSTICS: 0}
         self._stamps = StampSequence(self._period_ns, self._local.max_missed_samples)
         # The watchdog's time base: sim time under use_sim_time (lock-step), else the steady clock.
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.watchdog = Watchdog(self._local.estimate_timeout,
-                                 self._sim_now_ns if self._sim_time else steady_ns)
+                                 self.clock_ns if self._sim_time else steady_ns)
         self.health = NodeHealth(self, input_name=names.JOINT_STATES, reasons=REJECT_REASONS, events=EVENTS,
                                  warn_events=("history_resets", "restarts", "law_non_finite"),
                                  period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
-                                 watchdog=self.watchdog, extra=self._diagnostic_values)
+                                 watchdog=self.watchdog, extra=self._diagnostic_values,
+                                 conditions=self._stuck_conditions)
 
         qos_options = QoSOverridingOptions.with_default_policies()
         self._command_pub = self.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS,
@@ -148,7 +157,8 @@ class ControllerNode(LogsFinalCounters, Node):
         """Non-finite commands of the law (replaced by 0 V)."""
         return self.health.events["law_non_finite"]
 
-    def _sim_now_ns(self) -> int:
+    def clock_ns(self) -> int:
+        """The node's clock (sim time under use_sim_time), against which estimate stamps are checked."""
         return self.get_clock().now().nanoseconds
 
     def _diagnostic_values(self) -> dict[str, object]:
@@ -158,6 +168,31 @@ class ControllerNode(LogsFinalCounters, Node):
                 "last_command_v": self._last_command,
                 "valve_limit_v": self._valve_limit, "time_base": "sim" if self._sim_time else "steady",
                 "max_missed_samples": self._local.max_missed_samples}
+
+    def _stuck_conditions(self) -> list[tuple[int, str]]:
+        """A loop that runs but does not control: ERROR on /diagnostics (never OK)."""
+        out = []
+        if self._rejected_run > STUCK_SAMPLES:
+            out.append((ERROR, f"stuck: the last {self._rejected_run} {names.JOINT_STATES} all rejected"))
+        if self._held_run > STUCK_SAMPLES:
+            out.append((ERROR, f"stuck: the law's command held at 0 V for the last {self._held_run} samples"))
+        return out
+
+    def _screen(self, values: list[float], stamp_ns: int) -> tuple[str, str] | None:
+        """Plausibility of an estimate and of its stamp against the node's clock (rejected before the
+        stamp sequence sees it, so an absurd stamp cannot become the last accepted one)."""
+        why = self._local.implausibility(*values)
+        if why is not None:
+            return "implausible", why
+        now_ns = self.clock_ns()
+        if self._sim_time and now_ns == 0:
+            return None                       # no /clock yet: nothing to compare with
+        offset = (stamp_ns - now_ns) * 1e-9
+        if abs(offset) > self._local.stamp_tolerance:
+            return "stamp_implausible", (f"stamp {stamp_ns} ns is {offset:+.6g} s from the node's "
+                                         f"{'sim' if self._sim_time else 'ROS'} clock (stamp_tolerance "
+                                         f"{self._local.stamp_tolerance:g} s)")
+        return None
 
     def connected(self) -> bool:
         """Whether a filter publishes joint_states to this controller."""
@@ -209,6 +244,7 @@ class ControllerNode(LogsFinalCounters, Node):
     def _on_state(self, data: bytes) -> None:
         """A serialized joint_states message."""
         started = self.health.begin()
+        self._rejected_run += 1               # until _handle accepts it
         try:
             self._handle(data)
         except Exception as exc:     # the last line of defence: null the valve, restart the law
@@ -233,9 +269,11 @@ class ControllerNode(LogsFinalCounters, Node):
             health.reject("malformed", f"not a JointState ({exc}): dropped")
             return
         accepted = accept_joint_state(msg, self._local.joint_name, names.JOINT_STATE_ARRAYS, "state", health,
-                                      self._stamps, need=" (needs position, velocity and effort = x3)")
+                                      self._stamps, need=" (needs position, velocity and effort = x3)",
+                                      screen=self._screen)
         if accepted is None:
             return
+        self._rejected_run = 0
         (x1, x2, x3), stamp_ns, verdict, missed = accepted
         resumed = self.watchdog.feed(stamp_ns if self._sim_time else None)
         self._watchdog_timer.reset()          # (re)starts it: it fires only once estimates stop
@@ -245,14 +283,15 @@ class ControllerNode(LogsFinalCounters, Node):
             health.event("restarts", detail=f"{names.JOINT_STATES}: stamps went back in time for more than "
                          f"{self._stamps.max_missed} estimates (source restarted): reference restarts, law reset")
             self._origin_ns = stamp_ns
+            self._ramp_from_ns = None             # a ramp of the old stamps' time line would hold 0 V
             self.controller.reset()
         elif verdict == "jump" or resumed:
             why = (f"estimates resumed after the watchdog tripped ({self.watchdog.trips} trip(s))" if resumed
                    else f"{missed} samples missed (more than max_missed_samples = {self._stamps.max_missed})")
             health.event("history_resets", detail=f"{why}: law memory cleared (phi_hat kept)", level="info")
             self.controller.reset_memory()
-            if resumed and self._local.resume_ramp_time > 0.0:
-                self._ramp_from_ns = stamp_ns
+        if resumed and self._local.resume_ramp_time > 0.0:
+            self._ramp_from_ns = stamp_ns
         if missed:
             health.event("samples_missed", missed)
         k = round((stamp_ns - self._origin_ns) / self._period_ns)
@@ -264,6 +303,9 @@ class ControllerNode(LogsFinalCounters, Node):
                          f"{sample.output.command!r} from ({x1!r}, {x2!r}, {x3!r}): 0 V published, law reset",
                          level="error")
         self._last_exchange.remember(data, self._publish_command(sample.command))
+        law_u = sample.output.command
+        held = sample.command == 0.0 and math.isfinite(law_u) and abs(law_u) > HELD_COMMAND_V
+        self._held_run = self._held_run + 1 if held else 0
         # Reference and diagnostics after the command (off the critical path), and only if read.
         if self.reference_readers:
             # effort: the reference acceleration in rad/s^2, not a torque
@@ -279,6 +321,8 @@ class ControllerNode(LogsFinalCounters, Node):
         """The factor on the law's output while re-engaging after a trip: (j + 1) / n for the j-th
         sample of the n in resume_ramp_time, then 1 (and the ramp ends)."""
         ramp = self._local.resume_ramp_time
+        if stamp_ns < self._ramp_from_ns:
+            self._ramp_from_ns = stamp_ns         # a stamp before the ramp's start: the ramp starts again there
         elapsed = (stamp_ns - self._ramp_from_ns) * 1e-9 + self._timing.sample_period
         scale = elapsed / ramp if ramp > 0.0 else 1.0
         if scale >= 1.0:

@@ -274,11 +274,14 @@ class NodeHealth:
         The node's input watchdog, if it has one (its state sets the level: tripped is ERROR).
     extra:
         Called at each report for node-specific key/values (a mapping).
+    conditions:
+        Called at each report for node-specific problems, (level, text) pairs (a stuck state).
     """
 
     def __init__(self, node: Node, *, input_name: str, reasons: Iterable[str], events: Iterable[str] = (),
                  period: float = 1.0, sample_period: float = 1.0e-3, watchdog: Watchdog | None = None,
-                 extra: Callable[[], Mapping[str, object]] | None = None, warn_events: Iterable[str] = ()):
+                 extra: Callable[[], Mapping[str, object]] | None = None, warn_events: Iterable[str] = (),
+                 conditions: Callable[[], Iterable[tuple[int, str]]] | None = None):
         self.node = node
         self.input_name = input_name
         self.rejected: dict[str, int] = dict.fromkeys(reasons, 0)
@@ -286,6 +289,7 @@ class NodeHealth:
         self.warn_events = frozenset(warn_events)
         self.watchdog = watchdog
         self.extra = extra
+        self.conditions = conditions
         self.log = ThrottledLog(node.get_logger())
         self.handled = 0
         self.missed_deadlines = 0
@@ -417,6 +421,9 @@ class NodeHealth:
                 problems.insert(0, f"waiting for {self.input_name}")
         if self.extra is not None:
             values.update(self.extra())
+        for condition_level, problem in (self.conditions() if self.conditions is not None else ()):
+            level = max(level, condition_level)
+            problems.insert(0, problem)
         message = "; ".join(problems) if problems else "ok"
         return DiagnosticStatus(level=level, name=self.name, message=message, hardware_id=HARDWARE_ID,
                                 values=[KeyValue(key=k, value=_format(v)) for k, v in values.items()])
@@ -435,12 +442,16 @@ class NodeHealth:
 
 def accept_joint_state(msg: JointStateView, joint: str, fields: Sequence[str], label: str, health: NodeHealth,
                        stamps: StampSequence, need: str = "",
-                       position_limits: tuple[float, float] | None = None) -> tuple[list[float], int, str, int] | None:
+                       position_limits: tuple[float, float] | None = None,
+                       screen: Callable[[list[float], int], tuple[str, str] | None] | None = None,
+                       ) -> tuple[list[float], int, str, int] | None:
     """The checks of a (decoded) JointState input shared by the filter and the controller.
 
     ``joint`` must be named, the arrays must fit the names (``fields`` one value per name),
     the values of ``fields`` for ``joint`` finite, the stamp neither repeated nor backwards
-    (:class:`StampSequence`), and the position within ``position_limits`` (min, max) if given.
+    (:class:`StampSequence`), and the position within ``position_limits`` (min, max) if given;
+    ``screen(values, stamp_ns)``, if given, returns (reason, detail) for a value or stamp the node
+    rejects before the stamp sequence sees it.
     Returns (those values, stamp in ns, stamp verdict, samples
     missed), or None once the rejection is counted and logged (``label`` names the values in
     the log, ``need`` explains an array mismatch).
@@ -466,6 +477,11 @@ def accept_joint_state(msg: JointStateView, joint: str, fields: Sequence[str], l
                                           f"[{low:g}, {high:g}]: dropped")
             return None
     stamp_ns = msg.stamp_ns
+    if screen is not None:
+        rejection = screen(values, stamp_ns)
+        if rejection is not None:
+            health.reject(rejection[0], f"{rejection[1]}: dropped")
+            return None
     last_ns = stamps.last_ns
     verdict, missed = stamps.classify(stamp_ns)
     if verdict == "repeat":

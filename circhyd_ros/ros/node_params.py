@@ -22,7 +22,19 @@ DEFAULT_JOINT_NAME = "hip_joint"
 
 def _joint_name() -> str:
     return quantity(DEFAULT_JOINT_NAME, "Joint name in the JointState messages (measured_joint_states, "
-                    "joint_states, reference); messages without this joint are dropped")
+                    "joint_states, reference); messages without this joint are dropped. Read-only: changed on "
+                    "one node while running, that node would drop every message of the others (the loop "
+                    "stops); set it for all nodes at start-up (run_experiment --joint-name)", read_only=True)
+
+
+#: Longest watchdog timeout accepted (estimate_timeout, command_timeout): with the valve held at a
+#: typical command the joint drifts at most a few degrees before it is nulled (docs/faults.md).
+MAX_WATCHDOG_TIMEOUT = 0.05
+#: The plant's limits the controller's plausibility check is derived from (defaults of PlantParameters).
+_PLANT = PlantParameters()
+#: Plausibility: margin outside the end stops, and the factor on the plant's physical limits.
+POSITION_MARGIN = 0.1
+PLAUSIBILITY_FACTOR = 3.0
 
 
 def _diagnostics_period() -> float:
@@ -76,7 +88,8 @@ class PlantNodeParameters(ParameterGroup):
         "nulls the valve after command_timeout", choices=("hold", "null"))
     command_timeout: float = quantity(
         0.01, "Real time: with no valid valve command for this long the valve goes to null (0 V) until "
-        "commands return (counted, reported on /diagnostics); checked at every tick", "s", 1.0e-3, 60.0)
+        "commands return (counted, reported on /diagnostics); checked at every tick; at most "
+        f"{MAX_WATCHDOG_TIMEOUT:g} s, the drift bound of docs/faults.md", "s", 1.0e-3, MAX_WATCHDOG_TIMEOUT)
     command_resume_samples: int = quantity(
         3, "Real time: after the command watchdog tripped, the valve stays at null until valid commands have "
         "answered this many consecutive samples, so that a straggler of a dead controller (a command "
@@ -122,8 +135,9 @@ class ControllerNodeParameters(ParameterGroup):
         "valve_command (again every half timeout; the check timer restarts at every estimate, so it only runs "
         "once they stop) until estimates return, then resumes with the law's "
         "sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when "
-        "use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands)", "s",
-        1.0e-3, 60.0, read_only=True)
+        "use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands); at most "
+        f"{MAX_WATCHDOG_TIMEOUT:g} s, the drift bound of docs/faults.md", "s", 1.0e-3, MAX_WATCHDOG_TIMEOUT,
+        read_only=True)
     resume_ramp_time: float = quantity(
         0.05, "Re-engagement after the estimate watchdog tripped: the published command is the law's output "
         "scaled from 0 to 1 linearly over this time (estimate stamps) from the first estimate back, so that a "
@@ -132,8 +146,41 @@ class ControllerNodeParameters(ParameterGroup):
         "the law treats as consecutive samples (the reference still follows the stamp)",
         "first clears the law's sample-to-sample memory (phi_hat kept)",
         "the reference restarts from that stamp and the law is reset, phi_hat included")
+    position_min: float = quantity(
+        round(_PLANT.end_stop_min - POSITION_MARGIN, 4), "Plausibility: an estimate x1 below this is not the "
+        "joint's (default: plant.end_stop_min of PlantParameters() minus 0.1 rad) and is dropped "
+        "(rejected.implausible)", "rad", -2 * math.pi, 0.0)
+    position_max: float = quantity(
+        round(_PLANT.end_stop_max + POSITION_MARGIN, 4), "Plausibility: an estimate x1 above this is dropped "
+        "(default: plant.end_stop_max plus 0.1 rad)", "rad", 0.0, 2 * math.pi)
+    velocity_limit: float = quantity(
+        round(PLAUSIBILITY_FACTOR * _PLANT.no_load_velocity, 1), "Plausibility: an estimate |x2| above this is "
+        "dropped (rejected.implausible); default 3 x the no-load velocity at full valve of (4)/(5), "
+        "K_q0 K_v u_max / (A_1 R), of PlantParameters()", "rad/s", 1.0e-3, 1.0e5)
+    acceleration_limit: float = quantity(
+        round(PLAUSIBILITY_FACTOR * _PLANT.stall_acceleration, 0), "Plausibility: an estimate |x3| above this is "
+        "dropped (rejected.implausible); default 3 x P_s A_1 R / J_l of PlantParameters() (full supply pressure "
+        "on the ram, no payload)", "rad/s^2", 1.0e-3, 1.0e7)
+    stamp_tolerance: float = quantity(
+        1.0, "An estimate stamped further than this from the node's clock (sim time under use_sim_time, "
+        "which lags the stamps by up to plant_sim's clock_period: keep it above that) is dropped "
+        "(rejected.stamp_implausible), so that a far-future or far-past stamp cannot take over the "
+        "stamp sequence", "s", 1.0e-2, 60.0)
     diagnostics_period: float = _diagnostics_period()
     realtime_priority: int = _realtime_priority()
+
+    def cross_field_problems(self) -> list[str]:
+        return [] if self.position_min < self.position_max else ["position_min must be below position_max"]
+
+    def implausibility(self, x1: float, x2: float, x3: float) -> str | None:
+        """Why the estimate (x1, x2, x3) cannot be the joint's, or None."""
+        if not self.position_min <= x1 <= self.position_max:
+            return f"x1 = {x1!r} rad outside [position_min, position_max] = [{self.position_min:g}, {self.position_max:g}]"
+        if abs(x2) > self.velocity_limit:
+            return f"|x2| = {abs(x2)!r} rad/s above velocity_limit {self.velocity_limit:g}"
+        if abs(x3) > self.acceleration_limit:
+            return f"|x3| = {abs(x3)!r} rad/s^2 above acceleration_limit {self.acceleration_limit:g}"
+        return None
 
 
 # The parameter groups each node declares, by ROS parameter prefix ("" = no prefix).

@@ -8,6 +8,7 @@ valve limit.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -27,7 +28,7 @@ from circhyd_ros.core.control.pid import Pid
 from circhyd_ros.core.differentiators import TrackingFilter
 from circhyd_ros.core.params import FilterParameters, PlantParameters
 from circhyd_ros.ros import interfaces as names
-from circhyd_ros.ros.controller_node import ControllerNode
+from circhyd_ros.ros.controller_node import STUCK_SAMPLES, ControllerNode
 from circhyd_ros.ros.filter_node import AngleFilter
 from circhyd_ros.ros.health import StampSequence, ThrottledLog, Watchdog, status_values
 from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME, ControllerNodeParameters
@@ -90,9 +91,16 @@ def make_filter(ros, **params) -> AngleFilter:
     return node
 
 
+def follow_stamps(node: ControllerNode) -> None:
+    """The node's clock reads its last accepted stamp: these tests stamp estimates from 0 (1970),
+    not at the ROS time of day the stamp-plausibility check compares with (tested on its own)."""
+    node.clock_ns = lambda: node._stamps.last_ns or 0
+
+
 def make_controller(ros, clock: FakeClock | None = None, **params) -> ControllerNode:
     node = ros.add(ControllerNode, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
     node._command_pub = Capture(Float64)
+    follow_stamps(node)
     if clock is not None:
         node.watchdog.now_ns = clock
     return node
@@ -248,15 +256,132 @@ def test_controller_drops_bad_estimates_and_publishes_nothing_for_them(ros):
 
 
 def test_controller_non_finite_law_output_publishes_null_and_resets_the_law(ros):
+    # A plausible estimate cannot overflow the law any more (an absurd one is dropped first), so
+    # the law is made to return NaN once: the node's guard must still null the valve and reset it.
     ctrl = make_controller(ros)
     for k in range(5):
         ctrl._on_state(wire(estimate(k, 0.01, 0.1, 0.0)))
-    ctrl._on_state(wire(estimate(5, 1.0e308, -1.0e308, 1.0e308)))
+    law_update = ctrl.controller.update
+    ctrl.controller.update = lambda est, ref: dataclasses.replace(law_update(est, ref), command=math.nan)
+    ctrl._on_state(wire(estimate(5, 0.01, 0.1, 0.0)))
     assert ctrl._command_pub.got[-1] == 0.0 and ctrl.health.events["law_non_finite"] == 1
     p = ctrl.controller.params
     assert ctrl.controller.phi_hat == [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
+    ctrl.controller.update = law_update
     ctrl._on_state(wire(estimate(6, 0.0, 0.0, 0.0)))
     assert math.isfinite(ctrl._command_pub.got[-1]) and ctrl._command_pub.got[-1] != 0.0
+
+
+# The issue's attack values: finite but absurd position, velocity, acceleration (15.2).
+IMPLAUSIBLE = [(1.0e300, 0.0, 0.0), (-1.0e300, 0.0, 0.0), (0.0, 1.0e300, 0.0), (0.0, 0.0, -1.0e300),
+               (1.0e300, -1.0e300, 1.0e300), (1.5, 0.0, 0.0), (0.0, 100.0, 0.0), (0.0, 0.0, 5000.0)]
+
+
+def test_controller_drops_implausible_estimates_so_a_stream_of_them_nulls_the_valve(ros):
+    limits = ControllerNodeParameters()
+    plant = PlantParameters()
+    # The defaults derive from the plant: end stops + 0.1 rad, 3 x (4)/(5) no-load velocity, 3 x P_s A R / J.
+    assert limits.position_max == pytest.approx(plant.end_stop_max + 0.1)
+    assert limits.velocity_limit == pytest.approx(3 * 0.342 * 1.26e-4 * 10.0 / (0.24e-3 * 0.0635), rel=1e-3)
+    assert limits.acceleration_limit == pytest.approx(3 * 4.0e6 * 0.24e-3 * 0.0635 / 0.06, rel=1e-3)
+    clock = FakeClock()
+    ctrl = make_controller(ros, clock, diagnostics_period=0.0)
+    _run(ctrl, clock, range(50))
+    sent = len(ctrl._command_pub.got)
+    for j, x in enumerate(IMPLAUSIBLE):              # each alone: dropped, nothing published for it
+        ctrl._on_state(wire(estimate(50 + j, *x)))
+    assert len(ctrl._command_pub.got) == sent
+    assert ctrl.health.rejected["implausible"] == len(IMPLAUSIBLE)
+    # A stream of them is like no estimate at all: the watchdog nulls the valve; never +-10 V.
+    for j in range(40):
+        clock.ns += MS
+        ctrl._on_state(wire(estimate(60 + j, *IMPLAUSIBLE[j % len(IMPLAUSIBLE)])))
+        if j % 2:
+            ctrl._on_watchdog()
+    assert ctrl.watchdog.trips == 1 and ctrl._command_pub.got[-1] == 0.0
+    assert all(abs(u) < 1.0 for u in ctrl._command_pub.got)
+    status = ctrl.health.status()
+    assert status.level == DiagnosticStatus.ERROR and "implausible" in status.message
+
+
+def _ros_time_estimate(t_ns: int, x1: float = 0.01, x2: float = 0.05) -> JointState:
+    msg = JointState(name=[JOINT], position=[x1], velocity=[x2], effort=[0.0])
+    msg.header.stamp = names.ns_to_stamp(t_ns)
+    return msg
+
+
+def test_controller_far_future_stamps_cannot_disable_control(ros):
+    # The issue's attack: estimates stamped in 2038, then normal stamps again. With the node's
+    # own clock (stamps at its time of day), every 2038 stamp is dropped (stamp_implausible) and
+    # control goes on; the stamp sequence and the ramp never see them.
+    clock = FakeClock()
+    ctrl = ros.add(ControllerNode, parameter_overrides=[Parameter("diagnostics_period", value=0.0)])
+    ctrl._command_pub = Capture(Float64)
+    ctrl.watchdog.now_ns = clock
+    now = ctrl.clock_ns()
+    ctrl.clock_ns = lambda: now + (clock.ns - 1_000_000_000)     # the node's ROS clock, stepped with the fake
+    year_2038 = 2_147_483_647 * 1_000_000_000
+    k = 0
+
+    def run(n: int, stamp_of) -> None:
+        nonlocal k
+        for _ in range(n):
+            clock.ns += MS
+            ctrl._on_state(wire(_ros_time_estimate(stamp_of(k))))
+            ctrl._on_watchdog()
+            k += 1
+    run(100, lambda i: now + i * MS)
+    sent = len(ctrl._command_pub.got)
+    run(50, lambda i: year_2038 + i * MS)
+    assert ctrl.health.rejected["stamp_implausible"] == 50 and ctrl._stamps.last_ns < now + 1_000_000_000
+    run(100, lambda i: now + i * MS)
+    after = ctrl._command_pub.got[sent:]
+    assert ctrl._ramp_from_ns is None and ctrl.health.events["restarts"] == 0
+    assert all(u != 0.0 for u in after[-50:]) and ctrl.watchdog.state == Watchdog.OK
+    assert "stuck" not in ctrl.health.status().message
+    # A far past stamp likewise.
+    run(3, lambda i: now - 3_600_000_000_000 + i * MS)
+    assert ctrl.health.rejected["stamp_implausible"] == 53
+
+
+def test_controller_restart_clears_a_resume_ramp_held_at_a_future_stamp(ros):
+    # Old behaviour: a ramp started at a later stamp line scaled every command of an earlier
+    # (restarted) stamp line to exactly 0 V, for good. Now a restart clears the ramp, a stamp
+    # before the ramp's start starts the ramp again, and a held 0 V shows as ERROR.
+    clock = FakeClock()
+    ctrl = make_controller(ros, clock, diagnostics_period=0.0, resume_ramp_time=0.01, stamp_tolerance=60.0)
+    _run(ctrl, clock, range(100))
+    _run(ctrl, clock, [None] * 30)                     # trip
+    _run(ctrl, clock, range(30_000, 30_005))           # resumes on a later stamp line: the ramp starts there
+    assert ctrl._ramp_from_ns == 30_000 * MS
+    _run(ctrl, clock, range(200, 300))                 # the source restarted on the old line
+    assert ctrl.health.events["restarts"] == 1 and ctrl._ramp_from_ns is None
+    tail = ctrl._command_pub.got[-50:]
+    assert all(u != 0.0 for u in tail)
+    ctrl._ramp_from_ns = 10**15                        # a ramp start ahead of the stamps (however it got there)
+    _run(ctrl, clock, range(300, 320))
+    assert ctrl._ramp_from_ns is None and ctrl._command_pub.got[-1] != 0.0
+
+
+def test_controller_stuck_states_show_as_error_on_diagnostics(ros):
+    clock = FakeClock()
+    ctrl = make_controller(ros, clock, diagnostics_period=0.0)
+    _run(ctrl, clock, range(50))
+    assert "stuck" not in ctrl.health.status().message
+    # Every estimate rejected (here: wrong joint) for more than STUCK_SAMPLES while the watchdog is fed
+    # by nothing: already ERROR by the watchdog; the stuck line says why.
+    for j in range(STUCK_SAMPLES + 5):
+        ctrl._on_state(wire(JointState(name=["knee"], position=[0.0], velocity=[0.0], effort=[0.0])))
+    status = ctrl.health.status()
+    assert status.level == DiagnosticStatus.ERROR and "all rejected" in status.message
+    _run(ctrl, clock, range(60, 80))
+    # The law's command non-zero but 0 V published (a ramp that never ends, however caused).
+    ctrl._ramp_from_ns = 0
+    ctrl._ramp_scale = lambda stamp_ns: 0.0           # a ramp stuck at 0 (the old 2038 state)
+    _run(ctrl, clock, range(80, 80 + STUCK_SAMPLES + 5))
+    assert ctrl._command_pub.got[-1] == 0.0
+    status = ctrl.health.status()
+    assert status.level == DiagnosticStatus.ERROR and "held at 0 V" in status.message, status.message
 
 
 def _run(ctrl: ControllerNode, clock: FakeClock, ks, check_every_ms: int = 2, x=(0.01, 0.05, 0.0)):
@@ -680,6 +805,7 @@ def bare_nodes():
     plant = PlantSimulator(autostart=False, parameter_overrides=no_report, **common)
     filt._pub = Capture()
     ctrl._command_pub = Capture(Float64)
+    follow_stamps(ctrl)
     plant.start()
     try:
         yield filt, ctrl, plant
