@@ -69,6 +69,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ..core.control.base import Controller
+from ..core.control.recovery import FaultRecovery
 from ..core.control.registry import make_controller
 from ..core.control.step import control_step
 from ..core.differentiators import StateEstimate
@@ -109,6 +110,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self._trajectory = trajectory_from_params(value(ReferenceParameters))
         self.law = self._local.law
         self.controller = self._make(self.law)
+        self.recovery = FaultRecovery(self.controller)     # the law's healthy checkpoint, restored after a fault
         self._origin_ns: int | None = None
         self._ramp_from_ns: int | None = None     # stamp of the first estimate after a watchdog trip
         self._last_command = 0.0
@@ -167,7 +169,8 @@ class ControllerNode(LogsFinalCounters, Node):
                 "published.diagnostics": self.published[names.CONTROLLER_DIAGNOSTICS],
                 "last_command_v": self._last_command,
                 "valve_limit_v": self._valve_limit, "time_base": "sim" if self._sim_time else "steady",
-                "max_missed_samples": self._local.max_missed_samples}
+                "max_missed_samples": self._local.max_missed_samples,
+                "recovering": self.recovery.recovering, "checkpoint_restores": self.recovery.restores}
 
     def _stuck_conditions(self) -> list[tuple[int, str]]:
         """A loop that runs but does not control: ERROR on /diagnostics (never OK)."""
@@ -228,6 +231,7 @@ class ControllerNode(LogsFinalCounters, Node):
             self.get_logger().info(f"control law {self.law} -> {selection.law} (starts from its initial state)")
             self.law = selection.law
             self.controller = self._make(self.law)
+            self.recovery.attach(self.controller)
             return
         active = changes.get(NODE_PARAMETER_GROUPS[NODE_NAME][self.law])
         if active is not None:
@@ -253,6 +257,7 @@ class ControllerNode(LogsFinalCounters, Node):
             self._last_exchange.clear()
             try:
                 self.controller.reset()
+                self.recovery.attach(self.controller)
             finally:
                 self._publish_command(0.0)
         finally:
@@ -285,11 +290,14 @@ class ControllerNode(LogsFinalCounters, Node):
             self._origin_ns = stamp_ns
             self._ramp_from_ns = None             # a ramp of the old stamps' time line would hold 0 V
             self.controller.reset()
+            self.recovery.attach(self.controller)
         elif verdict == "jump" or resumed:
             why = (f"estimates resumed after the watchdog tripped ({self.watchdog.trips} trip(s))" if resumed
                    else f"{missed} samples missed (more than max_missed_samples = {self._stamps.max_missed})")
-            health.event("history_resets", detail=f"{why}: law memory cleared (phi_hat kept)", level="info")
+            health.event("history_resets", detail=f"{why}: law memory cleared, phi_hat and integral back to "
+                         "their last healthy checkpoint", level="info")
             self.controller.reset_memory()
+            self.recovery.fault()
         if resumed and self._local.resume_ramp_time > 0.0:
             self._ramp_from_ns = stamp_ns
         if missed:
@@ -299,10 +307,12 @@ class ControllerNode(LogsFinalCounters, Node):
         scale = self._ramp_scale(stamp_ns) if self._ramp_from_ns is not None else 1.0
         sample = control_step(self.controller, StateEstimate(x1, x2, x3), ref, scale)
         if sample.law_non_finite:
+            self.recovery.attach(self.controller)
             health.event("law_non_finite", detail=f"{self.law} produced a non-finite command "
                          f"{sample.output.command!r} from ({x1!r}, {x2!r}, {x3!r}): 0 V published, law reset",
                          level="error")
         self._last_exchange.remember(data, self._publish_command(sample.command))
+        self.recovery.step(sample.output.error, abs(sample.output.unsaturated) >= self._valve_limit, missed)
         law_u = sample.output.command
         held = sample.command == 0.0 and math.isfinite(law_u) and abs(law_u) > HELD_COMMAND_V
         self._held_run = self._held_run + 1 if held else 0
@@ -347,6 +357,7 @@ class ControllerNode(LogsFinalCounters, Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.controller.reset()
+        self.recovery.attach(self.controller)
         self._last_exchange.clear()
         response.success = True
         response.message = f"{self.law}: adaptation, integrators and filters reset to their initial state"

@@ -422,15 +422,17 @@ def test_controller_watchdog_nulls_the_valve_and_resumes_with_cleared_memory(ros
     assert ctrl.watchdog.state == Watchdog.OK and ctrl.watchdog.resumes == 1
     assert ctrl.health.events["history_resets"] == 1
     assert ctrl._command_pub.got[-1] != 0.0
+    # The long-term state is back at the last healthy checkpoint (here the initial state: fewer
+    # than a checkpoint window of clean samples before the trip) and held while recovering.
+    assert ctrl.recovery.restores == 1 and ctrl.recovery.recovering
     if law == "afsmc":
-        assert ctrl.controller._s_rate == 0.0 and ctrl.controller.phi_hat != [] and \
-            all(math.isfinite(v) for v in ctrl.controller.phi_hat)
-        assert ctrl.controller.phi_hat[0] == pytest.approx(phi_before[0], rel=1e-3)   # kept
+        p = ctrl.controller.params
+        assert ctrl.controller._s_rate == 0.0
+        assert phi_before != [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
+        assert ctrl.controller.phi_hat == [p.phi_1_initial, p.phi_2_initial, p.phi_3_initial]
     else:
         c = ctrl.controller
-        assert isinstance(c, Pid)
-        e = ctrl._trajectory.sample(130e-3).angle - 0.01
-        assert c._integral == pytest.approx(c.params.ki * e * 1e-3)     # one step since the resume
+        assert isinstance(c, Pid) and c._integral == 0.0
 
 
 @pytest.mark.parametrize("law", ["afsmc", "pid"])

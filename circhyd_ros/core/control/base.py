@@ -7,6 +7,7 @@ derivatives (:class:`ReferenceSample`) and returns a :class:`ControlOutput`.  A 
 """
 from __future__ import annotations
 
+import copy
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -81,6 +82,19 @@ class Controller(ABC):
         gap of more missed samples than it bridges.  Laws without a narrower rule reset fully.
         """
         self.reset()
+
+    #: The attributes learnt over many samples (adaptive estimates, integrators): what a
+    #: :class:`~circhyd_ros.core.control.recovery.FaultRecovery` checkpoint saves and restores.
+    LONG_TERM_STATE: ClassVar[tuple[str, ...]] = ()
+
+    def long_term_state(self) -> dict[str, object]:
+        """A copy of :attr:`LONG_TERM_STATE`."""
+        return {name: copy.copy(getattr(self, name)) for name in self.LONG_TERM_STATE}
+
+    def restore_long_term_state(self, state: dict[str, object]) -> None:
+        """Back to a :meth:`long_term_state` (a copy of it: the checkpoint stays as it was)."""
+        for name, value in state.items():
+            setattr(self, name, copy.copy(value))
 
     @abstractmethod
     def update(self, estimate: StateEstimate, reference: ReferenceSample) -> ControlOutput:

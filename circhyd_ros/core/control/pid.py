@@ -37,6 +37,7 @@ class Pid(Controller):
     law = "pid"
     summary = "pid"
     parameter_class = PidParameters
+    LONG_TERM_STATE = ("_integral",)
 
     def reset(self) -> None:
         self._integral = 0.0

@@ -103,6 +103,7 @@ class SlidingModeController(Controller):
 
     adaptive: ClassVar[bool] = False
     fuzzy: ClassVar[bool] = False
+    LONG_TERM_STATE = ("phi_hat", "_error_integral")
 
     def reset(self) -> None:
         p = self._params
