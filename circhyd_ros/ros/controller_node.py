@@ -1,62 +1,14 @@
 """``controller``: the control law (afsmc, asmc, smc, pid) between ``joint_states`` and ``valve_command``.
 
-For each ``joint_states`` message (x1 = position, x2 = velocity, x3 = effort, see
-:mod:`circhyd_ros.ros.interfaces`) it samples the reference at the **message stamp**, not the node
-clock: t = k * sample_period with k = round((stamp - first stamp) / sample_period), which makes
-lock-step runs deterministic and real-time runs follow the plant's sample grid.  It publishes
-
-* ``valve_command`` (std_msgs/Float64, V): always finite and within ``plant.valve_limit``;
-* ``reference`` (sensor_msgs/JointState, same stamp): position = theta_d (rad), velocity =
-  dtheta_d/dt (rad/s), effort = d^2theta_d/dt^2 (rad/s^2, not a torque);
-* ``controller/diagnostics`` (std_msgs/Float64MultiArray, labelled
-  :data:`~circhyd_ros.ros.interfaces.DIAGNOSTIC_FIELDS`): stamp, u, unsaturated u, e1, s, ds/dt,
-  phi_hat_1..3, k_fs, u_eq, u_ap.
-
-``law`` switches the law live (the new law starts from its initial state); gain changes apply
-from the next sample with the adaptive and integral state kept.  The ``controller/reset``
-service (std_srvs/Trigger) resets adaptation, integrators and filters of the running law.
-
-Bad input (counted as ``rejected.<reason>`` on ``/diagnostics`` and in
-:attr:`ControllerNode.health`, warnings throttled to one line per kind and second).  A dropped
-estimate publishes no command (in real time the plant holds its last command for that sample,
-the watchdogs bound how long; in lock-step the plant waits ``lockstep_timeout``, then runs the
-sample at null).  ``joint_states`` is taken, and ``valve_command``, ``reference`` and ``controller/diagnostics``
-published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
-
-* bytes that are not a JointState: dropped (``malformed``);
-* no ``joint_name``: dropped (``joint_missing``); position, velocity and effort not one value per
-  name: dropped (``arrays_mismatched``); a non-finite x1, x2 or x3: dropped (``non_finite``);
-* the very bytes of the last estimate it answered again (a re-send: the lock-step plant re-sends
-  sample 0 until the loop answers it): the same command is published again, nothing is updated
-  (``resends_answered``);
-* another stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``); before
-  it: dropped (``stamp_backwards``), unless more than ``max_missed_samples`` consecutive estimates
-  are: the source restarted, so the reference restarts from that stamp and the law is reset
-  completely, phi_hat included (``restarts``);
-* a gap of up to ``max_missed_samples`` missed samples: the law steps once, as if consecutive, at
-  the reference of the true stamp; a longer gap clears the law's sample-to-sample memory first
-  (``history_resets``, see below); ``samples_missed`` counts the missed samples of both;
-* the law's command not finite (an absurd but finite estimate can overflow it): 0 V is
-  published, the law is reset completely (``law_non_finite``); any exception likewise
-  (``rejected.internal_error``).  Every published command is finite and within ``valve_limit``.
-
-Watchdog: a steady-clock timer (period ``estimate_timeout`` / 2, started by the first accepted
-estimate and restarted by every one after it, so that it only fires when estimates stop, never on a
-stream of them nor before the first) checks the age of the last accepted estimate; beyond
-``estimate_timeout`` (default 5 ms) the controller publishes 0 V at once and at every further check
-(``watchdog: tripped``, level ERROR, ``watchdog_trips``, ``null_commands``). The first accepted
-estimate afterwards resumes control with
-:meth:`~circhyd_ros.core.control.base.Controller.reset_memory`: the ds/dt backward difference and its
-low-pass (sliding-mode laws), the PID integrator, derivative filter and previous error are cleared;
-phi_hat (bounded by the projection (21)) and the reference time origin are kept, so theta_d
-continues at the stamp. After a long outage the error can be large, so the command re-engages over
-``resume_ramp_time`` (default 50 ms, 0 = off): the law's output scaled by (j + 1) / n on the j-th of
-the n samples (by stamp), then unscaled; always within ``valve_limit``. Under ``use_sim_time``
-(lock-step) the age is sim time now minus the stamp of the last accepted estimate (the stamps are
-sim time, and ``/clock`` may step by several samples: plant_sim's ``clock_period``). Sim time
-advances only when the plant does: the watchdog cannot fire while the plant waits for commands,
-only if the plant advances without estimates (it then proceeds with null). The watchdog arms on
-the first estimate (``waiting`` before: no command is published).
+Each ``joint_states`` estimate (x1, x2, x3) is checked (shape, finiteness, plausibility against
+limits derived from the plant, its stamp against the node's clock and the last one), the
+reference is sampled at t = k * sample_period, k from the stamp, and one
+:func:`~circhyd_ros.core.control.step.control_step` gives the command: ``valve_command``
+(always finite, within ``plant.valve_limit``), then ``reference`` and ``controller/diagnostics``.
+An estimate watchdog nulls the valve when estimates stop; after a fault the law re-engages over
+``resume_ramp_time`` with its long-term state at its last healthy checkpoint
+(:mod:`~circhyd_ros.core.control.recovery`).  ``law`` switches the law live; ``controller/reset``
+resets it.  Every rule, counter and /diagnostics state: docs/faults.md.
 """
 from __future__ import annotations
 
