@@ -33,7 +33,7 @@ def _step(ros, node: ControllerNode, k: int = 0) -> None:
         assert ros.spin_until(lambda: ros._js_pub.get_subscription_count() > 0)
     before = node.updates
     msg = JointState(name=[DEFAULT_JOINT_NAME], position=[0.0], velocity=[0.0], effort=[0.0])
-    msg.header.stamp = names.ns_to_stamp(k * 1_000_000)
+    msg.header.stamp = names.ns_to_stamp(node.clock_ns() + k * 1_000_000)    # a plausible stamp: now
     ros._js_pub.publish(msg)
     assert ros.spin_until(lambda: node.updates > before)
 
@@ -83,6 +83,11 @@ def test_valid_change_applies_at_next_step_and_is_logged(ros, controller, capfd)
     ("plant.valve_limit", 0.0, "out of range"),
     ("reference.sines_frequencies_hz", [-5.0, 1.0e9], "sines_frequencies_hz[0] = -5.0 is below its minimum"),
     ("reference.sines_amplitudes_deg", [10.0, 1.0e300], "sines_amplitudes_deg[1] = 1e+300 is above its maximum"),
+    # 15.4: the reference as a whole within the end stops minus 5 deg, lists capped, joint_name read-only
+    ("reference.amplitude_deg", 60.0, "the sine reference reaches 60 deg"),
+    ("reference.offset_deg", 40.0, "the sine reference reaches 60 deg"),
+    ("reference.sines_phases", [0.0] * 200_000, "sines_phases must hold at most 64 elements (got 200000)"),
+    ("joint_name", "left_hip", "read-only"),
 ])
 def test_invalid_change_rejected_with_reason_and_nothing_changes(ros, controller, name, value, reason):
     before = controller.get_parameter(name).value
@@ -97,11 +102,31 @@ def test_invalid_change_rejected_with_reason_and_nothing_changes(ros, controller
 
 
 def test_a_string_with_a_nul_is_rejected(ros, controller):
-    """In-process (``node.set_parameters``; the service's CDR would cut the string at the NUL): a
-    joint name with a NUL could go into no message, so it is refused, not left to fail per sample."""
-    [result] = controller.set_parameters([Parameter("joint_name", value="hip\x00joint")])
-    assert not result.successful and "joint_name must not contain a NUL character" in result.reason
-    assert controller.get_parameter("joint_name").value == DEFAULT_JOINT_NAME
+    """A joint name with a NUL could go into no message: refused at start-up, not left to fail per sample."""
+    with pytest.raises(ParameterError, match="joint_name must not contain a NUL character"):
+        ros.add(ControllerNode, parameter_overrides=[Parameter("joint_name", value="hip\x00joint")])
+
+
+def test_a_nul_is_cut_by_the_requester_so_the_service_applies_and_reports_what_arrived(ros, controller):
+    """Through the parameter service a NUL never reaches the node: the requester's own rclpy
+    serializes the string up to its first NUL (evidence: the request bytes), so the node
+    cannot tell. What it applies is what arrived, and what it reports is what it applies."""
+    request = serialize_message(Parameter("law", value="pid\x00afsmc").to_parameter_msg())
+    assert b"pid\x00" in request and b"afsmc" not in request
+    [result] = ros.set_parameters(controller, law="pid\x00afsmc")
+    assert result.successful
+    _step(ros, controller)
+    assert controller.law == "pid" and ros.get_parameters(controller, "law") == ["pid"]
+
+
+def test_plant_command_timeout_capped_through_the_service(ros):
+    plant = ros.add(PlantSimulator, autostart=False)
+    [result] = ros.set_parameters(plant, command_timeout=60.0)
+    assert not result.successful and ros.get_parameters(plant, "command_timeout") == [0.01]
+    [result] = ros.set_parameters(plant, command_timeout=0.05)
+    assert result.successful
+    with pytest.raises(ParameterError, match="estimate_timeout"):
+        ros.add(ControllerNode, parameter_overrides=[Parameter("estimate_timeout", value=60.0)])
 
 
 def test_non_finite_rejected_with_or_without_a_range(ros, controller):
