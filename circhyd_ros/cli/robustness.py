@@ -33,6 +33,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                              "(OUTPUT/remedies.md)")
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds of every run (default: each scenario's own, 40 s; 600 s for drift)")
+    parser.add_argument("--from-cache", action="store_true",
+                        help="write the tables from the cached runs only (the others marked 'not run')")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
     args.laws = [law for item in args.laws for law in item.split(",") if law]
@@ -60,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     started = time.perf_counter()
     try:
-        rows = run_campaign(scenarios, args.output, jobs=args.jobs, progress=progress)
+        rows = run_campaign(scenarios, args.output, jobs=args.jobs, progress=progress,
+                            run_missing=not args.from_cache)
     except KeyboardInterrupt:
         print("robustness: interrupted (finished runs are cached; run again to resume)", file=sys.stderr)
         return 130

@@ -64,9 +64,12 @@ class Scenario:
         from ..core.closed_loop import ExperimentConfig, default_controller_parameters
         from ..core.params import PlantParameters, ReferenceParameters, SensorParameters, TimingParameters
         from ..core.plant import perturbed_parameters
+        from ..core.reference import trajectory_from_params
 
+        reference = ReferenceParameters().updated(TRAJECTORIES[self.trajectory])
+        start = trajectory_from_params(reference).sample(0.0).angle     # a stride begins where the joint is
         plant = perturbed_parameters(PlantParameters(), dict(self.factors))
-        plant = plant.updated({"payload_mass_kg": self.payload_kg, **dict(self.plant)})
+        plant = plant.updated({"payload_mass_kg": self.payload_kg, "initial_angle": start, **dict(self.plant)})
         timing = TimingParameters()
         if self.computation_delay is not None:
             timing = timing.updated({"computation_delay": self.computation_delay})
@@ -75,7 +78,7 @@ class Scenario:
             controllers[self.law] = controllers[self.law].updated(dict(self.controller))
         return ExperimentConfig(law=self.law, duration=self.duration, plant=plant, timing=timing,
                                 sensor=SensorParameters().updated({"seed": self.sensor_seed}),
-                                reference=ReferenceParameters().updated(TRAJECTORIES[self.trajectory]),
+                                reference=reference,
                                 controllers=controllers)
 
     @property
@@ -85,8 +88,11 @@ class Scenario:
                 and self.duration == 40.0 and not self.controller)
 
     def key(self) -> str:
-        """Cache key: a hash of the resolved configuration, so changed defaults are re-run."""
-        text = json.dumps(json_safe(dataclasses.asdict(self.config())), sort_keys=True, default=str)
+        """Cache key: a hash of the resolved configuration (the law's own parameters only), so
+        changed defaults are re-run."""
+        config = self.config()
+        config = dataclasses.replace(config, controllers={self.law: config.controller_params})
+        text = json.dumps(json_safe(dataclasses.asdict(config)), sort_keys=True, default=str)
         return f"{self.name}_{self.law}_{hashlib.sha256(text.encode()).hexdigest()[:12]}"
 
 
@@ -267,8 +273,11 @@ CSV_COLUMNS = ("scenario", "law", "trajectory", "payload_kg", "duration_s", "nom
 
 
 def run_campaign(scenarios: Sequence[Scenario], output_dir: str | Path, *, executor=None, jobs: int | None = None,
-                 progress: Callable[[str], None] | None = print) -> list[dict[str, Any]]:
-    """Rows of ``scenarios`` in order; each cached in ``output_dir``/cache, cached ones not re-run."""
+                 progress: Callable[[str], None] | None = print, run_missing: bool = True) -> list[dict[str, Any]]:
+    """Rows of ``scenarios`` in order; each cached in ``output_dir``/cache, cached ones not re-run.
+
+    ``run_missing=False``: the cached rows only, the others with status 'not run'.
+    """
     from .executor import run_all
 
     cache = Path(output_dir) / "cache"
@@ -285,6 +294,11 @@ def run_campaign(scenarios: Sequence[Scenario], output_dir: str | Path, *, execu
             except ValueError:
                 pass                       # a half-written file of an interrupted run: run it again
         todo.append(i)
+    if not run_missing:
+        for i in todo:
+            rows[i] = {"scenario": scenarios[i].name, "law": scenarios[i].law, "status": "not run",
+                       "trajectory": scenarios[i].trajectory, "payload_kg": scenarios[i].payload_kg}
+        todo = []
     if progress is not None:
         progress(f"robustness: {len(scenarios)} runs, {len(scenarios) - len(todo)} cached, {len(todo)} to run")
     started = time.perf_counter()
