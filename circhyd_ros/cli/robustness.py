@@ -33,6 +33,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                              "(OUTPUT/remedies.md)")
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds of every run (default: each scenario's own, 40 s; 600 s for drift)")
+    parser.add_argument("--drift-duration", type=float, default=600.0, metavar="S",
+                        help="simulated seconds of the drift run on the hardest stride")
     parser.add_argument("--from-cache", action="store_true",
                         help="write the tables from the cached runs only (the others marked 'not run')")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -40,6 +42,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.laws = [law for item in args.laws for law in item.split(",") if law]
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         parser.error("--duration must be a positive number of seconds")
+    if not (math.isfinite(args.drift_duration) and args.drift_duration >= 40.0):
+        parser.error("--drift-duration must be at least 40 seconds")
     if args.jobs < 1:
         parser.error("--jobs must be at least 1")
     return args
@@ -55,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.remedies:
             scenarios = remedy_matrix(args.duration)
         else:
-            scenarios = scenario_matrix(full=not args.subset, laws=args.laws, duration=args.duration)
+            scenarios = scenario_matrix(full=not args.subset, laws=args.laws, duration=args.duration,
+                                        drift_duration=args.drift_duration)
     except ValueError as exc:
         print(f"robustness: {exc}", file=sys.stderr)
         return 2

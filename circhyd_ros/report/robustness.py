@@ -96,7 +96,13 @@ class Scenario:
         return f"{self.name}_{self.law}_{hashlib.sha256(text.encode()).hexdigest()[:12]}"
 
 
-def _conditions(full: bool) -> list[dict[str, Any]]:
+#: Duration of the runs that vary one thing off the nominal 1 s stride with 10 kg (metrics over 10-20 s).
+SWEEP_DURATION = 20.0
+#: Duration of the long run on the hardest stride, for drift.
+DRIFT_DURATION = 600.0
+
+
+def _conditions(full: bool, drift_duration: float = DRIFT_DURATION) -> list[dict[str, Any]]:
     """The scenario conditions (without the law): name -> Scenario fields."""
     out: list[dict[str, Any]] = []
 
@@ -120,37 +126,45 @@ def _conditions(full: bool) -> list[dict[str, Any]]:
     from ..core.plant import UNCERTAIN_PARAMETERS
     for name in UNCERTAIN_PARAMETERS:
         for f in (0.7, 1.3):
-            add(f"gait_1.0s_10kg_{name}_x{f:g}", trajectory="gait_1.0s", payload_kg=10.0, factors=((name, f),))
+            add(f"gait_1.0s_10kg_{name}_x{f:g}", trajectory="gait_1.0s", payload_kg=10.0, factors=((name, f),),
+                duration=SWEEP_DURATION)
     add("gait_1.0s_10kg_worst_corner", trajectory="gait_1.0s", payload_kg=10.0,
         factors=(("bulk_modulus", 0.7), ("supply_pressure", 0.7), ("inertia", 1.3), ("viscous_damping", 1.3),
-                 ("leakage", 1.3)))
+                 ("leakage", 1.3)), duration=SWEEP_DURATION)
     add("gait_1.0s_10kg_friction_servo", trajectory="gait_1.0s", payload_kg=10.0,
-        plant=tuple({**FRICTION, **SERVO_VALVE}.items()))
-    add("gait_1.0s_10kg_disturbance", trajectory="gait_1.0s", payload_kg=10.0, plant=tuple(DISTURBANCE.items()))
+        plant=tuple({**FRICTION, **SERVO_VALVE}.items()), duration=SWEEP_DURATION)
+    add("gait_1.0s_10kg_disturbance", trajectory="gait_1.0s", payload_kg=10.0, plant=tuple(DISTURBANCE.items()),
+        duration=SWEEP_DURATION)
     add("paper_sine_20kg_friction_servo_disturbance", payload_kg=20.0,
         plant=tuple({**FRICTION, **SERVO_VALVE, **DISTURBANCE}.items()))
     for seed in (2, 3):
-        add(f"gait_1.0s_10kg_seed{seed}", trajectory="gait_1.0s", payload_kg=10.0, sensor_seed=seed)
+        add(f"gait_1.0s_10kg_seed{seed}", trajectory="gait_1.0s", payload_kg=10.0, sensor_seed=seed,
+            duration=SWEEP_DURATION)
     for delay in (0.0, 5.0e-4 - 1.0e-9):
         add(f"gait_1.0s_10kg_delay_{delay * 1e3:.1f}ms", trajectory="gait_1.0s", payload_kg=10.0,
-            computation_delay=delay)
-    add("drift_600s_gait_1.0s_x1.2_10kg", trajectory="gait_1.0s_x1.2", payload_kg=10.0, duration=600.0)
+            computation_delay=delay, duration=SWEEP_DURATION)
+    add(f"drift_{drift_duration:g}s_gait_1.0s_x1.2_10kg", trajectory="gait_1.0s_x1.2", payload_kg=10.0,
+        duration=drift_duration, drift=True)
     return out
 
 
-def scenario_matrix(full: bool = True, laws: Sequence[str] = LAWS, duration: float | None = None) -> list[Scenario]:
+def scenario_matrix(full: bool = True, laws: Sequence[str] = LAWS, duration: float | None = None,
+                    drift_duration: float = DRIFT_DURATION) -> list[Scenario]:
     """The campaign's scenarios × ``laws``; ``full=False`` is the test subset (a few conditions).
 
-    ``duration`` replaces every run's duration (a shorter smoke test).
+    ``duration`` replaces every run's duration (a shorter smoke test).  The drift run is for the
+    adaptive laws only (the others have no estimate to drift).
     """
     unknown = [law for law in laws if law not in LAWS]
     if unknown:
         raise ValueError(f"unknown controller law(s) {', '.join(unknown)}; choose from {', '.join(LAWS)}")
     out = []
-    for cond in _conditions(full):
+    for cond in _conditions(full, drift_duration):
+        drift = cond.pop("drift", False)
         if duration is not None:
             cond = {**cond, "duration": float(duration)}
-        out.extend(Scenario(law=law, **cond) for law in laws)
+        out.extend(Scenario(law=law, **cond) for law in laws
+                   if not drift or getattr(LAWS[law], "adaptive", False))
     return out
 
 
@@ -176,7 +190,7 @@ REMEDY_CONDITIONS = ("gait_1.0s_0kg", "gait_1.0s_10kg", "paper_sine_20kg")
 
 def remedy_matrix(duration: float | None = None) -> list[Scenario]:
     """AFSMC with each remedy of :data:`REMEDIES` on :data:`REMEDY_CONDITIONS` (named 'remedy: condition')."""
-    conditions = {c["name"]: c for c in _conditions(True)}
+    conditions = {c["name"]: c for c in _conditions(True) if not c.get("drift")}
     out = []
     for remedy, changes in REMEDIES.items():
         for name in REMEDY_CONDITIONS:
@@ -294,6 +308,7 @@ def run_campaign(scenarios: Sequence[Scenario], output_dir: str | Path, *, execu
             except ValueError:
                 pass                       # a half-written file of an interrupted run: run it again
         todo.append(i)
+    todo.sort(key=lambda i: -scenarios[i].duration)     # longest first: the pool's tail stays short
     if not run_missing:
         for i in todo:
             rows[i] = {"scenario": scenarios[i].name, "law": scenarios[i].law, "status": "not run",
