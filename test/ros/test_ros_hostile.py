@@ -961,6 +961,7 @@ def parameter_changes(draw, node_name):
 def _step_all(nodes, k: int) -> None:
     nodes["angle_filter"]._on_measurement(wire(reading(k, 0.01)))
     ctrl = nodes["controller"]
+    ctrl.clock_ns = lambda: k * MS              # the node's clock at the estimate's stamp (plausible)
     ctrl._on_state(wire(estimate(k, 0.01, 0.0, 0.0)))
     plant = nodes["plant_sim"]
     plant._on_command(wire(Float64(data=ctrl._last_command)))
