@@ -541,7 +541,8 @@ def _bad_readings(stamp_ns: int) -> list[tuple[str, JointState]]:
             ("arrays_mismatched", js([JOINT, "knee"], [0.1], [0.0], [0.0])),
             ("non_finite", js([JOINT], [math.nan], [math.nan], [math.nan])),
             ("non_finite", js([JOINT], [math.inf], [0.0], [-math.inf])),
-            ("stamp_backwards", js([JOINT], [0.2], [0.0], [0.0], stamp=1_000_000_000))]
+            # (0.5 s back: within the controller's stamp_tolerance, a far one is stamp_implausible there)
+            ("stamp_backwards", js([JOINT], [0.2], [0.0], [0.0], stamp=stamp_ns - 500_000_000))]
 
 
 #: The hostile writer's bytes that no rclpy nor circhyd_ros decodes: truncated headers, a count
@@ -660,7 +661,7 @@ def test_hostile_publisher_nan_and_malformed_messages_are_rejected_counted_and_r
         msgs = _read(graph.bag, f"{graph.ns}/{topic}", JointState)
         odd = [m for m in msgs if list(m.name) != ["warm_up"] and (
             list(m.name) != [JOINT] or len(m.position) != 1 or not math.isfinite(m.position[0])
-            or m.header.stamp.sec == 1)]
+            or names.stamp_to_ns(m.header.stamp) == now_ns - 500_000_000)]       # the backwards one
         assert len(odd) == len(bad), topic
     # Throttled warnings: never two lines about one kind of fault within a second, per node.
     for role in ("filter", "controller", "plant"):
