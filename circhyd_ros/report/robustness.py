@@ -93,7 +93,8 @@ class Scenario:
         config = self.config()
         config = dataclasses.replace(config, controllers={self.law: config.controller_params})
         text = json.dumps(json_safe(dataclasses.asdict(config)), sort_keys=True, default=str)
-        return f"{self.name}_{self.law}_{hashlib.sha256(text.encode()).hexdigest()[:12]}"
+        name = self.name.replace("/", "_").replace("\\", "_")     # a file name in the cache
+        return f"{name}_{self.law}_{hashlib.sha256(text.encode()).hexdigest()[:12]}"
 
 
 #: Duration of the runs that vary one thing off the nominal 1 s stride with 10 kg (metrics over 10-20 s).
