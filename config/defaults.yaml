@@ -4,13 +4,13 @@
 # or: circhyd run --params-file config/defaults.yaml
 /**/plant_sim:
   ros__parameters:
-    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
+    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped. Read-only: changed on one node while running, that node would drop every message of the others (the loop stops); set it for all nodes at start-up (run_experiment --joint-name)
     lockstep: false  # Lock-step simulated time: advance one sample only when the command answering the last one has arrived, apply it at sample time + timing.computation_delay and publish /clock (the other nodes then use use_sim_time). false: wall-clock timer, command applied from its measured arrival
     lockstep_timeout: 1.0  # Lock-step: wall time to wait for the command answering a sample before proceeding with the valve at null (each timeout is counted and logged) [s]
     clock_period: 0.01  # Lock-step: simulated time between two /clock messages, rounded to whole samples (up to timing.sample_period: every sample). Each /clock costs every use_sim_time node a message and a Python callback, which at every sample slows the lock-step graph markedly (benchmarks/bench_graph.py prints both); the nodes' now() steps by this much, the loop itself runs on the message stamps [s]
     diagnostics_period: 1.0  # Period of the node's report on /diagnostics (diagnostic_msgs/DiagnosticArray: loop rate, missed deadlines, rejected inputs by reason, watchdog state); 0 = no report [s]
     invalid_command_policy: hold  # What a non-finite valve command (NaN, +-inf) is replaced by: hold = the last valid command, null = 0 V; either way it is counted and does not feed the command watchdog, so a stream of them nulls the valve after command_timeout
-    command_timeout: 0.01  # Real time: with no valid valve command for this long the valve goes to null (0 V) until commands return (counted, reported on /diagnostics); checked on a thread of its own, not the executor's [s]
+    command_timeout: 0.01  # Real time: with no valid valve command for this long the valve goes to null (0 V) until commands return (counted, reported on /diagnostics); checked on a thread of its own, not the executor's; at most 0.05 s, the drift bound of docs/faults.md [s]
     command_resume_samples: 3  # Real time: after the command watchdog tripped, the valve stays at null until valid commands have answered this many consecutive samples, so that a straggler of a dead controller (a command delivered late, or a burst of queued ones within one sample) does not move it; 1 = the first valid command resumes
     multiple_writers_policy: 'null'  # With more than one valve_command writer matched and more than one of them writing: null = valve at null (0 V) until only one writes (default: the plant cannot tell which writer is the controller), report = commands obeyed; ERROR on /diagnostics either way
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
@@ -63,7 +63,7 @@
       seed: 1  # Seed of the sensor noise generator
 /**/angle_filter:
   ros__parameters:
-    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
+    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped. Read-only: changed on one node while running, that node would drop every message of the others (the loop stops); set it for all nodes at start-up (run_experiment --joint-name)
     max_missed_samples: 5  # Stamp checks of the input: a stamp up to this many missed samples after the last accepted one is a gap that is bridged (the missed readings interpolated linearly, the estimator advanced once per sample); a longer jump re-initialises the estimator; a stamp repeating the last (within half a sample period) or earlier than it is dropped, unless more than this many consecutive messages are earlier (the source restarted: the estimator is re-initialised) [samples]
     position_min: -3.141592653589793  # Plausibility check: a reading below this angle is not a joint angle (a faulty sensor or message) and is dropped (rejected.out_of_range); by default the sensor's own range [rad]
     position_max: 3.141592653589793  # Plausibility check: a reading above this angle is dropped (rejected.out_of_range) [rad]
@@ -80,10 +80,15 @@
 /**/controller:
   ros__parameters:
     law: afsmc  # Control law: pid, smc (exponential reaching), asmc (16), afsmc (25)
-    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped
-    estimate_timeout: 0.005  # Watchdog: with no valid joint_states for this long the controller publishes 0 V on valve_command (again every half timeout; the check timer restarts at every estimate, so it only runs once they stop) until estimates return, then resumes with the law's sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands) [s]
+    joint_name: hip_joint  # Joint name in the JointState messages (measured_joint_states, joint_states, reference); messages without this joint are dropped. Read-only: changed on one node while running, that node would drop every message of the others (the loop stops); set it for all nodes at start-up (run_experiment --joint-name)
+    estimate_timeout: 0.005  # Watchdog: with no valid joint_states for this long the controller publishes 0 V on valve_command (again every half timeout; the check timer restarts at every estimate, so it only runs once they stop) until estimates return, then resumes with the law's sample-to-sample memory cleared (phi_hat kept). Measured on the steady clock, or on sim time when use_sim_time is true at start-up (lock-step: never trips while the plant waits for commands); at most 0.05 s, the drift bound of docs/faults.md [s]
     resume_ramp_time: 0.05  # Re-engagement after the estimate watchdog tripped: the published command is the law's output scaled from 0 to 1 linearly over this time (estimate stamps) from the first estimate back, so that a tracking error grown during the outage is not answered by a step; 0 = no ramp [s]
     max_missed_samples: 5  # Stamp checks of the input: a stamp up to this many missed samples after the last accepted one is a gap that the law treats as consecutive samples (the reference still follows the stamp); a longer jump first clears the law's sample-to-sample memory (phi_hat kept); a stamp repeating the last (within half a sample period) or earlier than it is dropped, unless more than this many consecutive messages are earlier (the source restarted: the reference restarts from that stamp and the law is reset, phi_hat included) [samples]
+    position_min: -1.1472  # Plausibility: an estimate x1 below this is not the joint's (default: plant.end_stop_min of PlantParameters() minus 0.1 rad) and is dropped (rejected.implausible) [rad]
+    position_max: 1.1472  # Plausibility: an estimate x1 above this is dropped (default: plant.end_stop_max plus 0.1 rad) [rad]
+    velocity_limit: 84.8  # Plausibility: an estimate |x2| above this is dropped (rejected.implausible); default 3 x the no-load velocity at full valve of (4)/(5), K_q0 K_v u_max / (A_1 R), of PlantParameters() [rad/s]
+    acceleration_limit: 3048.0  # Plausibility: an estimate |x3| above this is dropped (rejected.implausible); default 3 x P_s A_1 R / J_l of PlantParameters() (full supply pressure on the ram, no payload) [rad/s^2]
+    stamp_tolerance: 1.0  # An estimate stamped further than this from the node's clock (sim time under use_sim_time, which lags the stamps by up to plant_sim's clock_period: keep it above that) is dropped (rejected.stamp_implausible), so that a far-future or far-past stamp cannot take over the stamp sequence [s]
     diagnostics_period: 1.0  # Period of the node's report on /diagnostics (diagnostic_msgs/DiagnosticArray: loop rate, missed deadlines, rejected inputs by reason, watchdog state); 0 = no report [s]
     realtime_priority: 0  # Real-time scheduling of the node's process: SCHED_FIFO at this priority for all its threads (the 1 kHz timers, the executor, DDS), applied at start-up; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (limits.conf); if refused, a warning and normal scheduling
     timing:
@@ -106,14 +111,16 @@
       sines_frequencies_hz: [0.2, 0.7]  # sines: frequencies, each 0.0 to 20.0 [Hz]
       sines_phases: [0.0, 0.0]  # sines: phases [rad]
     pid:
-      kp: 6.0  # Proportional gain [V/rad]
-      ki: 1000.0  # Integral gain [V/(rad*s)]
+      kp: 4.0  # Proportional gain [V/rad]
+      ki: 500.0  # Integral gain [V/(rad*s)]
       kd: 0.0  # Derivative gain [V*s/rad]
       derivative_time_constant: 0.002  # First-order filter on the derivative term [s]
       output_limit: 10.0  # Output clamp; the integrator stops while clamped (anti-windup) [V]
     smc:
       c1: 20000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
       c2: 150.0  # Sliding surface (11) coefficient c_2 [1/s]
+      integral_gain: 0.0  # c_0 of an integral term c_0 int(e_1) dt added to the sliding surface (11) (frozen while the valve is clamped); needs c_0 < c_1 c_2 (Hurwitz). 0 gives (11) as printed [1/s^3]
+      desired_compensation: false  # Desired compensation (Sadegh and Horowitz): phi_2, phi_3 of (14) multiply dtheta_d, d2theta_d instead of x2, x3, and the adaptation (19) uses the regressor (d3theta_d, dtheta_d, d2theta_d), free of the sensor noise x2, x3 carry. false gives (14), (19) as printed
       switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
       boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
       phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
@@ -123,40 +130,50 @@
     asmc:
       c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
       c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
+      integral_gain: 0.0  # c_0 of an integral term c_0 int(e_1) dt added to the sliding surface (11) (frozen while the valve is clamped); needs c_0 < c_1 c_2 (Hurwitz). 0 gives (11) as printed [1/s^3]
+      desired_compensation: false  # Desired compensation (Sadegh and Horowitz): phi_2, phi_3 of (14) multiply dtheta_d, d2theta_d instead of x2, x3, and the adaptation (19) uses the regressor (d3theta_d, dtheta_d, d2theta_d), free of the sensor noise x2, x3 carry. false gives (14), (19) as printed
       switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
       boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
       phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
-      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
+      phi_2_initial: 0.34  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
       phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
       gamma_1: 1.0e-11  # Adaptation rate gamma_1 of (19)
       gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
       gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
-      phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
-      phi_1_max: 1.1e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
-      phi_2_min: 0.037  # Projection (21) lower bound of phi_2 [V*s/rad]
-      phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
-      phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
-      phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
+      phi_1_min: 5.3e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
+      phi_1_max: 2.9e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
+      phi_2_min: 0.32  # Projection (21) lower bound of phi_2 [V*s/rad]
+      phi_2_max: 0.46  # Projection (21) upper bound of phi_2 [V*s/rad]
+      phi_3_min: 0.00029  # Projection (21) lower bound of phi_3 [V*s^2/rad]
+      phi_3_max: 0.0078  # Projection (21) upper bound of phi_3 [V*s^2/rad]
       adaptation_dead_zone: 100.0  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
+      adaptation_filter_hz: 50.0  # Cut-off of one first-order low-pass applied alike to s and the regressors of (19) before their product, so that the sensor noise both carry (through e3) does not bias phi_hat; 0 = (19) as printed [Hz]
+      sigma_modification: 0.0  # sigma-modification (Ioannou): leakage -sigma (phi_hat - phi(0)) added to (19), bounding phi_hat without persistent excitation; 0 gives (19) as printed [1/s]
+      e_modification: 0.001  # e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; 0 gives (19) as printed [s/rad]
       proportional_gain: 0.0006  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
     afsmc:
       c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
       c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
+      integral_gain: 200000.0  # c_0 of an integral term c_0 int(e_1) dt added to the sliding surface (11) (frozen while the valve is clamped); needs c_0 < c_1 c_2 (Hurwitz). 0 gives (11) as printed [1/s^3]
+      desired_compensation: false  # Desired compensation (Sadegh and Horowitz): phi_2, phi_3 of (14) multiply dtheta_d, d2theta_d instead of x2, x3, and the adaptation (19) uses the regressor (d3theta_d, dtheta_d, d2theta_d), free of the sensor noise x2, x3 carry. false gives (14), (19) as printed
       switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
       boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
       phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
-      phi_2_initial: 0.3  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
+      phi_2_initial: 0.34  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
       phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
       gamma_1: 1.0e-11  # Adaptation rate gamma_1 of (19)
       gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
       gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
-      phi_1_min: 1.1e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
-      phi_1_max: 1.1e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
-      phi_2_min: 0.037  # Projection (21) lower bound of phi_2 [V*s/rad]
-      phi_2_max: 3.7  # Projection (21) upper bound of phi_2 [V*s/rad]
-      phi_3_min: 4.8e-05  # Projection (21) lower bound of phi_3 [V*s^2/rad]
-      phi_3_max: 0.00096  # Projection (21) upper bound of phi_3 [V*s^2/rad]
+      phi_1_min: 5.3e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
+      phi_1_max: 2.9e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
+      phi_2_min: 0.32  # Projection (21) lower bound of phi_2 [V*s/rad]
+      phi_2_max: 0.46  # Projection (21) upper bound of phi_2 [V*s/rad]
+      phi_3_min: 0.00029  # Projection (21) lower bound of phi_3 [V*s^2/rad]
+      phi_3_max: 0.0078  # Projection (21) upper bound of phi_3 [V*s^2/rad]
       adaptation_dead_zone: 100.0  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
+      adaptation_filter_hz: 50.0  # Cut-off of one first-order low-pass applied alike to s and the regressors of (19) before their product, so that the sensor noise both carry (through e3) does not bias phi_hat; 0 = (19) as printed [Hz]
+      sigma_modification: 0.0  # sigma-modification (Ioannou): leakage -sigma (phi_hat - phi(0)) added to (19), bounding phi_hat without persistent excitation; 0 gives (19) as printed [1/s]
+      e_modification: 0.001  # e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; 0 gives (19) as printed [s/rad]
       sliding_surface_scale: 150.0  # s that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^2]
       sliding_rate_scale: 30000.0  # ds/dt that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^3]
       gain_min: 0.00035  # k_fs for the output singleton ZO (Fig. 4: normalized 0) [V*s^2/rad]

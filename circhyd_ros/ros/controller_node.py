@@ -1,64 +1,18 @@
 """``controller``: the control law (afsmc, asmc, smc, pid) between ``joint_states`` and ``valve_command``.
 
-For each ``joint_states`` message (x1 = position, x2 = velocity, x3 = effort, see
-:mod:`circhyd_ros.ros.interfaces`) it samples the reference at the **message stamp**, not the node
-clock: t = k * sample_period with k = round((stamp - first stamp) / sample_period), which makes
-lock-step runs deterministic and real-time runs follow the plant's sample grid.  It publishes
-
-* ``valve_command`` (std_msgs/Float64, V): always finite and within ``plant.valve_limit``;
-* ``reference`` (sensor_msgs/JointState, same stamp): position = theta_d (rad), velocity =
-  dtheta_d/dt (rad/s), effort = d^2theta_d/dt^2 (rad/s^2, not a torque);
-* ``controller/diagnostics`` (std_msgs/Float64MultiArray, labelled
-  :data:`~circhyd_ros.ros.interfaces.DIAGNOSTIC_FIELDS`): stamp, u, unsaturated u, e1, s, ds/dt,
-  phi_hat_1..3, k_fs, u_eq, u_ap.
-
-``law`` switches the law live (the new law starts from its initial state); gain changes apply
-from the next sample with the adaptive and integral state kept.  The ``controller/reset``
-service (std_srvs/Trigger) resets adaptation, integrators and filters of the running law.
-
-Bad input (counted as ``rejected.<reason>`` on ``/diagnostics`` and in
-:attr:`ControllerNode.health`, warnings throttled to one line per kind and second).  A dropped
-estimate publishes no command (in real time the plant holds its last command for that sample,
-the watchdogs bound how long; in lock-step the plant waits ``lockstep_timeout``, then runs the
-sample at null).  ``joint_states`` is taken, and ``valve_command``, ``reference`` and ``controller/diagnostics``
-published, as serialized bytes (:mod:`.cdr`; ordinary messages on the wire):
-
-* bytes that are not a JointState: dropped (``malformed``);
-* no ``joint_name``: dropped (``joint_missing``); position, velocity and effort not one value per
-  name: dropped (``arrays_mismatched``); a non-finite x1, x2 or x3: dropped (``non_finite``);
-* the very bytes of the last estimate it answered again (a re-send: the lock-step plant re-sends
-  sample 0 until the loop answers it): the same command is published again, nothing is updated
-  (``resends_answered``);
-* another stamp within half a sample period of the last accepted one: dropped (``stamp_repeated``); before
-  it: dropped (``stamp_backwards``), unless more than ``max_missed_samples`` consecutive estimates
-  are: the source restarted, so the reference restarts from that stamp and the law is reset
-  completely, phi_hat included (``restarts``);
-* a gap of up to ``max_missed_samples`` missed samples: the law steps once, as if consecutive, at
-  the reference of the true stamp; a longer gap clears the law's sample-to-sample memory first
-  (``history_resets``, see below); ``samples_missed`` counts the missed samples of both;
-* the law's command not finite (an absurd but finite estimate can overflow it): 0 V is
-  published, the law is reset completely (``law_non_finite``); any exception likewise
-  (``rejected.internal_error``).  Every published command is finite and within ``valve_limit``.
-
-Watchdog: a steady-clock timer (period ``estimate_timeout`` / 2, started by the first accepted
-estimate and restarted by every one after it, so that it only fires when estimates stop, never on a
-stream of them nor before the first) checks the age of the last accepted estimate; beyond
-``estimate_timeout`` (default 5 ms) the controller publishes 0 V at once and at every further check
-(``watchdog: tripped``, level ERROR, ``watchdog_trips``, ``null_commands``). The first accepted
-estimate afterwards resumes control with
-:meth:`~circhyd_ros.core.control.base.Controller.reset_memory`: the ds/dt backward difference and its
-low-pass (sliding-mode laws), the PID integrator, derivative filter and previous error are cleared;
-phi_hat (bounded by the projection (21)) and the reference time origin are kept, so theta_d
-continues at the stamp. After a long outage the error can be large, so the command re-engages over
-``resume_ramp_time`` (default 50 ms, 0 = off): the law's output scaled by (j + 1) / n on the j-th of
-the n samples (by stamp), then unscaled; always within ``valve_limit``. Under ``use_sim_time``
-(lock-step) the age is sim time now minus the stamp of the last accepted estimate (the stamps are
-sim time, and ``/clock`` may step by several samples: plant_sim's ``clock_period``). Sim time
-advances only when the plant does: the watchdog cannot fire while the plant waits for commands,
-only if the plant advances without estimates (it then proceeds with null). The watchdog arms on
-the first estimate (``waiting`` before: no command is published).
+Each ``joint_states`` estimate (x1, x2, x3) is checked (shape, finiteness, plausibility against
+limits derived from the plant, its stamp against the node's clock and the last one), the
+reference is sampled at t = k * sample_period, k from the stamp, and one
+:func:`~circhyd_ros.core.control.step.control_step` gives the command: ``valve_command``
+(always finite, within ``plant.valve_limit``), then ``reference`` and ``controller/diagnostics``.
+An estimate watchdog nulls the valve when estimates stop; after a fault the law re-engages over
+``resume_ramp_time`` with its long-term state at its last healthy checkpoint
+(:mod:`~circhyd_ros.core.control.recovery`).  ``law`` switches the law live; ``controller/reset``
+resets it.  Every rule, counter and /diagnostics state: docs/faults.md.
 """
 from __future__ import annotations
+
+import math
 
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -67,6 +21,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ..core.control.base import Controller
+from ..core.control.recovery import FaultRecovery
 from ..core.control.registry import make_controller
 from ..core.control.step import control_step
 from ..core.differentiators import StateEstimate
@@ -74,7 +29,7 @@ from ..core.params import ReferenceParameters, TimingParameters, ValveLimitParam
 from ..core.reference import trajectory_from_params
 from . import cdr
 from . import interfaces as names
-from .health import (LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
+from .health import (ERROR, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
                      matched, steady_clock, steady_ns)
 from .node_params import NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
@@ -83,10 +38,14 @@ from .runtime import run_node, use_realtime_priority
 NODE_NAME = "controller"
 
 #: Kinds of rejected estimate (``rejected.<reason>``).
-REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "stamp_repeated", "stamp_backwards",
-                  "internal_error")
+REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "implausible",
+                  "stamp_implausible", "stamp_repeated", "stamp_backwards", "internal_error")
 #: Other counted events.
 EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands", "resends_answered")
+#: A stuck state (every estimate rejected, or the law's command held at 0 V) this many samples long is an ERROR.
+STUCK_SAMPLES = 100
+#: The law's |command| (V) above which a published 0 V counts as held.
+HELD_COMMAND_V = 1.0e-3
 
 
 class ControllerNode(LogsFinalCounters, Node):
@@ -103,21 +62,25 @@ class ControllerNode(LogsFinalCounters, Node):
         self._trajectory = trajectory_from_params(value(ReferenceParameters))
         self.law = self._local.law
         self.controller = self._make(self.law)
+        self.recovery = FaultRecovery(self.controller)     # the law's healthy checkpoint, restored after a fault
         self._origin_ns: int | None = None
         self._ramp_from_ns: int | None = None     # stamp of the first estimate after a watchdog trip
         self._last_command = 0.0
         self._last_exchange = LastExchange()        # the last estimate answered and its command
+        self._rejected_run = 0                      # consecutive estimates rejected
+        self._held_run = 0                          # consecutive commands held at 0 V while the law's is not
         self.updates = 0
         self.published = {names.REFERENCE: 0, names.CONTROLLER_DIAGNOSTICS: 0}
         self._stamps = StampSequence(self._period_ns, self._local.max_missed_samples)
         # The watchdog's time base: sim time under use_sim_time (lock-step), else the steady clock.
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.watchdog = Watchdog(self._local.estimate_timeout,
-                                 self._sim_now_ns if self._sim_time else steady_ns)
+                                 self.clock_ns if self._sim_time else steady_ns)
         self.health = NodeHealth(self, input_name=names.JOINT_STATES, reasons=REJECT_REASONS, events=EVENTS,
                                  warn_events=("history_resets", "restarts", "law_non_finite"),
                                  period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
-                                 watchdog=self.watchdog, extra=self._diagnostic_values)
+                                 watchdog=self.watchdog, extra=self._diagnostic_values,
+                                 conditions=self._stuck_conditions)
 
         qos_options = QoSOverridingOptions.with_default_policies()
         self._command_pub = self.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS,
@@ -148,7 +111,8 @@ class ControllerNode(LogsFinalCounters, Node):
         """Non-finite commands of the law (replaced by 0 V)."""
         return self.health.events["law_non_finite"]
 
-    def _sim_now_ns(self) -> int:
+    def clock_ns(self) -> int:
+        """The node's clock (sim time under use_sim_time), against which estimate stamps are checked."""
         return self.get_clock().now().nanoseconds
 
     def _diagnostic_values(self) -> dict[str, object]:
@@ -157,7 +121,33 @@ class ControllerNode(LogsFinalCounters, Node):
                 "published.diagnostics": self.published[names.CONTROLLER_DIAGNOSTICS],
                 "last_command_v": self._last_command,
                 "valve_limit_v": self._valve_limit, "time_base": "sim" if self._sim_time else "steady",
-                "max_missed_samples": self._local.max_missed_samples}
+                "max_missed_samples": self._local.max_missed_samples,
+                "recovering": self.recovery.recovering, "checkpoint_restores": self.recovery.restores}
+
+    def _stuck_conditions(self) -> list[tuple[int, str]]:
+        """A loop that runs but does not control: ERROR on /diagnostics (never OK)."""
+        out = []
+        if self._rejected_run > STUCK_SAMPLES:
+            out.append((ERROR, f"stuck: the last {self._rejected_run} {names.JOINT_STATES} all rejected"))
+        if self._held_run > STUCK_SAMPLES:
+            out.append((ERROR, f"stuck: the law's command held at 0 V for the last {self._held_run} samples"))
+        return out
+
+    def _screen(self, values: list[float], stamp_ns: int) -> tuple[str, str] | None:
+        """Plausibility of an estimate and of its stamp against the node's clock (rejected before the
+        stamp sequence sees it, so an absurd stamp cannot become the last accepted one)."""
+        why = self._local.implausibility(*values)
+        if why is not None:
+            return "implausible", why
+        now_ns = self.clock_ns()
+        if self._sim_time and now_ns == 0:
+            return None                       # no /clock yet: nothing to compare with
+        offset = (stamp_ns - now_ns) * 1e-9
+        if abs(offset) > self._local.stamp_tolerance:
+            return "stamp_implausible", (f"stamp {stamp_ns} ns is {offset:+.6g} s from the node's "
+                                         f"{'sim' if self._sim_time else 'ROS'} clock (stamp_tolerance "
+                                         f"{self._local.stamp_tolerance:g} s)")
+        return None
 
     def connected(self) -> bool:
         """Whether a filter publishes joint_states to this controller."""
@@ -193,6 +183,7 @@ class ControllerNode(LogsFinalCounters, Node):
             self.get_logger().info(f"control law {self.law} -> {selection.law} (starts from its initial state)")
             self.law = selection.law
             self.controller = self._make(self.law)
+            self.recovery.attach(self.controller)
             return
         active = changes.get(NODE_PARAMETER_GROUPS[NODE_NAME][self.law])
         if active is not None:
@@ -209,6 +200,7 @@ class ControllerNode(LogsFinalCounters, Node):
     def _on_state(self, data: bytes) -> None:
         """A serialized joint_states message."""
         started = self.health.begin()
+        self._rejected_run += 1               # until _handle accepts it
         try:
             self._handle(data)
         except Exception as exc:     # the last line of defence: null the valve, restart the law
@@ -217,6 +209,7 @@ class ControllerNode(LogsFinalCounters, Node):
             self._last_exchange.clear()
             try:
                 self.controller.reset()
+                self.recovery.attach(self.controller)
             finally:
                 self._publish_command(0.0)
         finally:
@@ -233,9 +226,11 @@ class ControllerNode(LogsFinalCounters, Node):
             health.reject("malformed", f"not a JointState ({exc}): dropped")
             return
         accepted = accept_joint_state(msg, self._local.joint_name, names.JOINT_STATE_ARRAYS, "state", health,
-                                      self._stamps, need=" (needs position, velocity and effort = x3)")
+                                      self._stamps, need=" (needs position, velocity and effort = x3)",
+                                      screen=self._screen)
         if accepted is None:
             return
+        self._rejected_run = 0
         (x1, x2, x3), stamp_ns, verdict, missed = accepted
         resumed = self.watchdog.feed(stamp_ns if self._sim_time else None)
         self._watchdog_timer.reset()          # (re)starts it: it fires only once estimates stop
@@ -245,14 +240,18 @@ class ControllerNode(LogsFinalCounters, Node):
             health.event("restarts", detail=f"{names.JOINT_STATES}: stamps went back in time for more than "
                          f"{self._stamps.max_missed} estimates (source restarted): reference restarts, law reset")
             self._origin_ns = stamp_ns
+            self._ramp_from_ns = None             # a ramp of the old stamps' time line would hold 0 V
             self.controller.reset()
+            self.recovery.attach(self.controller)
         elif verdict == "jump" or resumed:
             why = (f"estimates resumed after the watchdog tripped ({self.watchdog.trips} trip(s))" if resumed
                    else f"{missed} samples missed (more than max_missed_samples = {self._stamps.max_missed})")
-            health.event("history_resets", detail=f"{why}: law memory cleared (phi_hat kept)", level="info")
+            health.event("history_resets", detail=f"{why}: law memory cleared, phi_hat and integral back to "
+                         "their last healthy checkpoint", level="info")
             self.controller.reset_memory()
-            if resumed and self._local.resume_ramp_time > 0.0:
-                self._ramp_from_ns = stamp_ns
+            self.recovery.fault()
+        if resumed and self._local.resume_ramp_time > 0.0:
+            self._ramp_from_ns = stamp_ns
         if missed:
             health.event("samples_missed", missed)
         k = round((stamp_ns - self._origin_ns) / self._period_ns)
@@ -260,10 +259,15 @@ class ControllerNode(LogsFinalCounters, Node):
         scale = self._ramp_scale(stamp_ns) if self._ramp_from_ns is not None else 1.0
         sample = control_step(self.controller, StateEstimate(x1, x2, x3), ref, scale)
         if sample.law_non_finite:
+            self.recovery.attach(self.controller)
             health.event("law_non_finite", detail=f"{self.law} produced a non-finite command "
                          f"{sample.output.command!r} from ({x1!r}, {x2!r}, {x3!r}): 0 V published, law reset",
                          level="error")
         self._last_exchange.remember(data, self._publish_command(sample.command))
+        self.recovery.step(sample.output.error, abs(sample.output.unsaturated) >= self._valve_limit, missed)
+        law_u = sample.output.command
+        held = sample.command == 0.0 and math.isfinite(law_u) and abs(law_u) > HELD_COMMAND_V
+        self._held_run = self._held_run + 1 if held else 0
         # Reference and diagnostics after the command (off the critical path), and only if read.
         if self.reference_readers:
             # effort: the reference acceleration in rad/s^2, not a torque
@@ -279,6 +283,8 @@ class ControllerNode(LogsFinalCounters, Node):
         """The factor on the law's output while re-engaging after a trip: (j + 1) / n for the j-th
         sample of the n in resume_ramp_time, then 1 (and the ramp ends)."""
         ramp = self._local.resume_ramp_time
+        if stamp_ns < self._ramp_from_ns:
+            self._ramp_from_ns = stamp_ns         # a stamp before the ramp's start: the ramp starts again there
         elapsed = (stamp_ns - self._ramp_from_ns) * 1e-9 + self._timing.sample_period
         scale = elapsed / ramp if ramp > 0.0 else 1.0
         if scale >= 1.0:
@@ -303,6 +309,7 @@ class ControllerNode(LogsFinalCounters, Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.controller.reset()
+        self.recovery.attach(self.controller)
         self._last_exchange.clear()
         response.success = True
         response.message = f"{self.law}: adaptation, integrators and filters reset to their initial state"

@@ -101,7 +101,7 @@ class PlantSimulator(LogsFinalCounters, Node):
                                  warn_events=("clamped", "lockstep_timeouts"),
                                  period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
                                  watchdog=self.command_watchdog, extra=self._diagnostic_values,
-                                 problems=self._writer_problems)
+                                 conditions=self._writer_problems)
         if autostart and not self.lockstep:
             # Start on the first spin, not now: sample 0's stamp is then the instant the ticks begin.
             self._start_timer = self.create_timer(1.0e-3, self._start_once, clock=self.wall)
