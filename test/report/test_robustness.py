@@ -87,7 +87,7 @@ def test_subset_meets_the_goals(subset_rows):
         assert afsmc["max_abs_error_deg"] < by[(name, "smc")]["max_abs_error_deg"]
         assert afsmc["at_bound_longest_s"] <= 1.0
     gait = by[("gait_1.0s_10kg", "afsmc")]["max_abs_error_deg"]
-    assert gait <= 1.1 * min(by[("gait_1.0s_10kg", law)]["max_abs_error_deg"] for law in ("pid", "smc", "asmc"))
+    assert gait <= 1.1 * min(by[("gait_1.0s_10kg", law)]["max_abs_error_deg"] for law in LAWS if law != "afsmc")
 
 
 def test_estimates_do_not_drift_on_a_gait():
