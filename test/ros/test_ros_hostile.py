@@ -497,6 +497,7 @@ def test_watchdog_after_a_stream_of_inputs_with_no_checks():
 def test_controller_watchdog_timer_sleeps_until_the_first_estimate_and_while_they_flow(ros):
     ctrl = ros.add(ControllerNode, parameter_overrides=[Parameter("diagnostics_period", value=0.0)])
     ctrl._command_pub = Capture(Float64)
+    follow_stamps(ctrl)
     ros.spin_for(0.05)
     assert ctrl.watchdog.checks == 0 and ctrl.watchdog.state == Watchdog.WAITING     # not started yet
     sent = []
@@ -546,10 +547,10 @@ def test_warnings_are_throttled_never_one_per_sample(ros):
 # -- plant_sim ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("policy, expected", [("hold", 0.3), ("null", 0.0)])
 def test_plant_replaces_non_finite_commands_per_policy_and_clamps(ros, policy, expected):
-    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[   # no watchdog trip meanwhile
-        Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0),
-        Parameter("command_timeout", value=5.0)])
+    plant = ros.add(PlantSimulator, autostart=False, parameter_overrides=[
+        Parameter("invalid_command_policy", value=policy), Parameter("diagnostics_period", value=0.0)])
     plant.start()
+    plant.scheduler.guard.stop()          # the command watchdog's thread: no trip between the manual ticks
     plant._on_command(wire(Float64(data=0.3)))
     for bad in (math.nan, math.inf, -math.inf):
         plant._on_tick()
