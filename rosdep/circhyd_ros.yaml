@@ -31,3 +31,26 @@ python3-rosbags-pip:
   ubuntu:
     pip:
       packages: [rosbags]
+# Debian/Ubuntu packages python3-dask, python3-distributed and python3-optuna exist, but far
+# older than the versions requirements.txt pins and the tests ran with: from PyPI.
+python3-dask-pip:
+  debian:
+    pip:
+      packages: [dask]
+  ubuntu:
+    pip:
+      packages: [dask]
+python3-distributed-pip:
+  debian:
+    pip:
+      packages: [distributed]
+  ubuntu:
+    pip:
+      packages: [distributed]
+python3-optuna-pip:
+  debian:
+    pip:
+      packages: [optuna]
+  ubuntu:
+    pip:
+      packages: [optuna]

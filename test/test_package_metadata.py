@@ -23,6 +23,9 @@ ROSDEP_KEYS = {
     'foxglove': 'python3-foxglove-sdk-pip',  # live_view: Foxglove WebSocket server
     'websockets': 'python3-websockets',
     'rosbags': 'python3-rosbags-pip',      # tests: an independent rosbag2 reader
+    'dask': 'python3-dask-pip',            # the task graph library under distributed
+    'distributed': 'python3-distributed-pip',  # --scheduler: campaigns on a Dask cluster
+    'optuna': 'python3-optuna-pip',        # circhyd tune: gain search, its study storage and plots
 }
 
 # requirements.txt (PyPI distribution) -> the package.xml keys that install it for a ROS user.
@@ -39,6 +42,9 @@ REQUIREMENT_KEYS = {
     'pyyaml': ('python3-yaml',),
     'matplotlib': ('python3-matplotlib',),
     'foxglove-sdk': ('python3-foxglove-sdk-pip',),
+    'dask': ('python3-dask-pip',),
+    'distributed': ('python3-distributed-pip',),
+    'optuna': ('python3-optuna-pip',),
     'setuptools': ('python3-setuptools',),
     'wheel': (),                          # pip's build backend helper; colcon does not need it
     'colcon-common-extensions': ('python3-colcon-common-extensions',),

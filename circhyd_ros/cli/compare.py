@@ -20,6 +20,7 @@ QUICK_DURATION = 2.0
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.comparison import ABORT_ERROR_DEG, GAIN_SETS, LAWS
 
     parser = argparse.ArgumentParser(prog="compare", description=__doc__.splitlines()[0],
@@ -40,6 +41,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="stop a run once |theta_d - x1| exceeds this (0: run every run to the end)")
     parser.add_argument("--no-record", action="store_true", help="do not write a recording of each run")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_scheduler_argument(parser)
     args = parser.parse_args(argv)
     args.laws = [law for item in args.laws for law in item.split(",") if law]
     args.gains = [g for item in args.gains for g in item.split(",") if g]
@@ -57,6 +59,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None, record=None) -> int:
     """Console script ``compare``; ``record(result, path)`` may record each run (see comparison)."""
     args = parse_args(argv)
+    from circhyd_ros.report.cluster import SchedulerError, campaign_executor
     from circhyd_ros.report.comparison import comparison_runs, run_comparison, write_comparison
 
     if record is None and not args.no_record:
@@ -70,13 +73,17 @@ def main(argv: list[str] | None = None, record=None) -> int:
     abort = args.abort_error_deg or None
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     if not args.quiet:
-        print(f"compare: {len(specs)} runs of {args.duration:g} s in {min(args.jobs, len(specs))} processes",
-              flush=True)
+        where = (f"on {args.scheduler}" if args.scheduler else f"in {min(args.jobs, len(specs))} processes")
+        print(f"compare: {len(specs)} runs of {args.duration:g} s {where}", flush=True)
     started = time.perf_counter()
     try:
-        outcomes = run_comparison(specs, jobs=args.jobs, record=record,
-                                  output_dir=args.output if record is not None else None,
-                                  progress=progress, abort_error_deg=abort)
+        with campaign_executor(args.scheduler) as executor:
+            outcomes = run_comparison(specs, jobs=args.jobs, record=record,
+                                      output_dir=args.output if record is not None else None,
+                                      progress=progress, abort_error_deg=abort, executor=executor)
+    except SchedulerError as exc:
+        print(f"compare: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("compare: interrupted", file=sys.stderr)
         return 130

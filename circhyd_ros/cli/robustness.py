@@ -18,6 +18,7 @@ from pathlib import Path
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.robustness import LAWS
 
     parser = argparse.ArgumentParser(prog="robustness", description=__doc__.splitlines()[0],
@@ -34,6 +35,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds of every run (default: each scenario's own, 40 s; 600 s for drift)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_scheduler_argument(parser)
     args = parser.parse_args(argv)
     args.laws = [law for item in args.laws for law in item.split(",") if law]
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -46,6 +48,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """Console script ``robustness``."""
     args = parse_args(argv)
+    from circhyd_ros.report.cluster import SchedulerError, campaign_executor
     from circhyd_ros.report.robustness import (goal_failures, remedy_markdown, remedy_matrix, run_campaign,
                                                scenario_matrix, write_campaign)
 
@@ -60,7 +63,11 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     started = time.perf_counter()
     try:
-        rows = run_campaign(scenarios, args.output, jobs=args.jobs, progress=progress)
+        with campaign_executor(args.scheduler) as executor:
+            rows = run_campaign(scenarios, args.output, executor=executor, jobs=args.jobs, progress=progress)
+    except SchedulerError as exc:
+        print(f"robustness: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("robustness: interrupted (finished runs are cached; run again to resume)", file=sys.stderr)
         return 130

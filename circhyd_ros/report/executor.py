@@ -2,8 +2,8 @@
 
 :func:`local_executor` is a spawn-context :class:`~concurrent.futures.ProcessPoolExecutor` over
 all cores; anything with ``submit(fn, *args) -> Future`` whose futures
-:func:`concurrent.futures.as_completed` accepts (a Dask ``distributed.Client`` among them) can be
-passed instead.  ``fn`` and its arguments must be picklable (module-level functions, dataclasses).
+:func:`concurrent.futures.as_completed` accepts can be passed instead: Dask's
+``Client.get_executor()`` (:mod:`~circhyd_ros.report.cluster`), not the Client, whose futures it refuses.  ``fn`` and its arguments must be picklable (module-level functions, dataclasses).
 """
 from __future__ import annotations
 
