@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "reevaluate": "circhyd_ros.cli.reevaluate",
     "reindex": "circhyd_ros.cli.reindex",
     "robustness": "circhyd_ros.cli.robustness",
+    "tune": "circhyd_ros.cli.tune",
     "write-defaults": "circhyd_ros.cli.write_defaults",
     "write-layout": "circhyd_ros.cli.write_layout",
 }

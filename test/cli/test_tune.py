@@ -1,0 +1,126 @@
+"""``circhyd tune``: a tiny study is reproducible, resumes from its SQLite file and writes a
+parameter file that run_experiment loads and that reproduces the reported figure."""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import pytest
+
+from circhyd_ros.cli.tune import main as tune
+from circhyd_ros.core.closed_loop import simulate
+from circhyd_ros.report.tuning import (FAILED_COST_DEG, SEARCH_SPACE, objective, parameter_file_text, scenario_cost,
+                                       search_space, starting_gains)
+from circhyd_ros.ros.node_params import experiment_from_files
+
+SCENARIO = "paper_sine_0kg"
+ARGS = ["--law", "afsmc", "--scenarios", f"{SCENARIO},gait_1.0s_10kg", "--duration", "0.4", "--jobs", "1",
+        "--seed", "7", "--quiet"]
+
+
+def _trials(out):
+    with open(out / "trials.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def study_dirs(tmp_path_factory):
+    a, b, c = (tmp_path_factory.mktemp(n) for n in "abc")
+    assert tune([*ARGS, "--trials", "4", "--output", str(a)]) == 0
+    assert tune([*ARGS, "--trials", "4", "--output", str(b)]) == 0
+    assert tune([*ARGS, "--trials", "2", "--output", str(c)]) == 0
+    return a, b, c
+
+
+def test_same_seed_same_trials(study_dirs):
+    a, b, _ = study_dirs
+    assert (a / "trials.csv").read_text() == (b / "trials.csv").read_text()
+    rows = _trials(a)
+    assert [r["number"] for r in rows] == ["0", "1", "2", "3"] and {r["state"] for r in rows} == {"COMPLETE"}
+    assert len({r["c1"] for r in rows}) == 4            # four different gain sets
+    start = starting_gains("afsmc")
+    assert {g: float(rows[0][g]) for g in start} == start   # trial 0: the starting gains
+    for name, (low, high) in search_space("afsmc").items():
+        assert all(low <= float(r[name]) <= high for r in rows)
+    assert all(float(r["gain_min"]) <= float(r["gain_max"]) for r in rows)
+    for name in ("best_gains.yaml", "optimization_history.png", "param_importances.png", "study.db"):
+        assert (a / name).stat().st_size > 0
+
+
+def test_a_rerun_continues_the_study(study_dirs):
+    a, _, c = study_dirs
+    before = _trials(c)
+    assert len(before) == 2
+    assert before == _trials(a)[:2]        # the same first trials as the study run in one go
+    assert tune([*ARGS, "--trials", "3", "--output", str(c)]) == 0
+    after = _trials(c)
+    assert after[:2] == before and len(after) == 3 and after[2]["c1"] not in {r["c1"] for r in before}
+    assert tune([*ARGS, "--trials", "3", "--output", str(c)]) == 0
+    assert _trials(c) == after             # complete: nothing more to run
+
+
+def test_the_parameter_file_reproduces_the_reported_figure(study_dirs):
+    a, _, _ = study_dirs
+    rows = _trials(a)
+    best = min(rows, key=lambda r: float(r["value"]))
+    path = a / "best_gains.yaml"
+    config = experiment_from_files([path], duration=0.4, payload_kg=0.0)
+    assert config.law == "afsmc"
+    assert {g: getattr(config.controller_params, g) for g in SEARCH_SPACE["afsmc"]} == {
+        g: float(best[g]) for g in SEARCH_SPACE["afsmc"]}
+    figure = simulate(config).metrics["max_abs_error_deg"]
+    assert figure == pytest.approx(float(best[f"max_abs_error_deg/{SCENARIO}"]), rel=1e-12)
+    assert f"objective {float(best['value']):.6g} deg" in path.read_text()
+
+
+def test_the_parameter_file_loads_as_ros_parameters(study_dirs):
+    """rclpy's loader (ros2 param load) reads every gain back; one whose str() has an exponent
+    (below 1e-4) it reads as a string: it re-parses str(value) (rclpy/parameter.py, Jazzy 7.1.6),
+    as for config/paper_gains.yaml's gamma_1.  --params-file (rcl's parser) reads doubles."""
+    from rclpy.parameter import parameter_dict_from_yaml_file
+
+    a, _, _ = study_dirs
+    best = min(_trials(a), key=lambda r: float(r["value"]))
+    params = parameter_dict_from_yaml_file(str(a / "best_gains.yaml"), use_wildcard=True,
+                                           target_nodes=["/**/controller"])   # the key, as in config/*.yaml
+    values = {name: p.value for name, p in params.items()}
+    assert values["law"].string_value == "afsmc"
+    for gain in SEARCH_SPACE["afsmc"]:
+        value, expected = values[f"afsmc.{gain}"], float(best[gain])
+        if "e" in str(expected):
+            assert (value.type, value.string_value) == (4, str(expected))   # PARAMETER_STRING
+        else:
+            assert (value.type, value.double_value) == (3, expected)        # PARAMETER_DOUBLE
+
+
+def test_cost_and_objective():
+    ok = {"status": "ok", "end_stop": False, "max_abs_error_deg": 0.2, "saturation_percent": 0.0,
+          "chattering_v_per_step": 0.01}
+    assert scenario_cost(ok) == 0.2
+    assert scenario_cost({**ok, "saturation_percent": 2.0}) == pytest.approx(2.2)
+    assert scenario_cost({**ok, "chattering_v_per_step": 0.12}) == pytest.approx(1.2)
+    assert scenario_cost({**ok, "status": "unstable"}) == FAILED_COST_DEG
+    assert scenario_cost({**ok, "end_stop": True}) == FAILED_COST_DEG
+    assert objective([ok, {**ok, "max_abs_error_deg": 0.5}]) == 0.5
+
+
+def test_parameter_file_floats_read_as_floats():
+    import yaml
+
+    text = parameter_file_text("pid", {"kp": 3e-05, "ki": 12.5})
+    assert "kp: 3.0e-05" in text
+    assert yaml.safe_load(text)["/**/controller"]["ros__parameters"]["pid"] == {"kp": 3e-05, "ki": 12.5}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--trials", "0"], "--trials must be at least 1"),
+    (["--scenarios", "nowhere"], "unknown scenario(s) nowhere"),
+    (["--scheduler", "localhost:8786"], "expected tcp://HOST:PORT"),
+    (["--law", "bang_bang"], "invalid choice"),
+])
+def test_bad_input_is_one_line(args, message, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "circhyd_ros.cli.main", "tune", *args, "--output", str(tmp_path)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
