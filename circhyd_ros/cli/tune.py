@@ -16,15 +16,10 @@ import shlex
 import sys
 import time
 from pathlib import Path
-from typing import NoReturn
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    from circhyd_ros.cli.run_experiment import _OneLineParser
     from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.tuning import SCENARIO_SETS, SEARCH_SPACE
 

@@ -144,7 +144,7 @@ def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     study_name = study_name or f"{law}_tune"
     identity = _study_identity(law, scenarios)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    optuna.logging.set_verbosity(optuna.logging.ERROR)   # tune prints its own lines; errors propagate
     existing = optuna.create_study(study_name=study_name, storage=storage, direction="minimize",
                                    load_if_exists=True)
     stored = existing.user_attrs.get("identity")
@@ -196,12 +196,14 @@ def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *
                      f"elapsed {elapsed:.0f} s, ETA {elapsed / ran * (todo - ran):.0f} s")
         return value
 
+    finished = False
     try:
         while complete() < trials:
             study.optimize(trial_objective, n_trials=trials - complete(), catch=(), gc_after_trial=False)
+        finished = True
     finally:
-        if own_pool:
-            executor.shutdown(cancel_futures=True)
+        if own_pool:      # interrupted: do not wait for the runs under way
+            executor.shutdown(wait=finished, cancel_futures=True)
     return study
 
 
