@@ -11,7 +11,8 @@ durations as ``{"sec": int, "nsec": int}``; infinity is rmw's ``{sec: 9223372036
 string form, ``YAML::Dump`` layout); :func:`load_profiles` reads that and the older integer form
 (rosbag2 <= Iron, e.g. ``only_topics.mcap``), and maps the Foxy-era "infinite" durations to
 infinity as rosbag2 does.  :func:`to_rclpy` / :func:`from_rclpy` convert to and from
-``rclpy.qos.QoSProfile`` (rclpy imported lazily).
+``rclpy.qos.QoSProfile`` (rclpy imported lazily); :func:`load_overrides` reads rosbag2's
+``--qos-profile-overrides-path`` file.
 """
 from __future__ import annotations
 
@@ -138,6 +139,38 @@ def adapt_offer(profiles: list[Mapping[str, Any]]) -> dict[str, Any]:
         out["history"], out["depth"] = "keep_last", 10
         return out
     return default_profile()
+
+
+def load_overrides(text: str) -> dict[str, dict[str, Any]]:
+    """Profiles by topic from rosbag2's ``--qos-profile-overrides-path`` YAML (a mapping of topic
+    names to policies, e.g. ``/valve_command: {reliability: best_effort, depth: 100}``).
+
+    As rosbag2 does, a policy not given takes rosbag2's default (:func:`default_profile`), not
+    the recorded one; durations need both ``sec`` and ``nsec``.  A name without a leading ``/``
+    is taken as absolute.  QosFormatError for anything else.
+    """
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise QosFormatError(f"not YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, Mapping):
+        raise QosFormatError("expected a mapping of topic names to QoS policies")
+    out: dict[str, dict[str, Any]] = {}
+    for topic, policies in data.items():
+        if not isinstance(policies, Mapping):
+            raise QosFormatError(f"{topic}: expected a mapping of QoS policies, got {policies!r}")
+        unknown = sorted(set(map(str, policies)) - set(KEYS))
+        if unknown:
+            raise QosFormatError(f"{topic}: unknown QoS policy {', '.join(unknown)} (known: {', '.join(KEYS)})")
+        try:
+            profile = normalize({**default_profile(), **policies})
+        except (ValueError, TypeError) as exc:
+            raise QosFormatError(f"{topic}: {exc}") from None
+        name = str(topic)
+        out[name if name.startswith("/") else "/" + name] = profile
+    return out
 
 
 def from_rclpy(qos) -> dict[str, Any]:

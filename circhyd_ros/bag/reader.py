@@ -8,7 +8,7 @@ content is damaged (bad CRC, undecompressable) is skipped, as a :class:`SkippedC
 number, bytes and why), and reading goes on after it.  :attr:`BagReader.report` says whether
 the file was complete and, if not, at which byte offset and why reading stopped.  A missing
 file is :class:`BagNotFoundError`, a file that is not MCAP :class:`BagFormatError` (both
-:class:`BagReadError`).
+:class:`BagReadError`).  :func:`bag_files` lists the files of a rosbag2 bag directory.
 """
 from __future__ import annotations
 
@@ -180,6 +180,29 @@ def _record_name(opcode: int) -> str:
 #: A raw message as :meth:`BagReader.raw_messages` yields it: channel, log_time, publish_time,
 #: sequence, CDR bytes.
 RawMessage = tuple
+
+
+def bag_files(path: str | os.PathLike) -> list[Path]:
+    """The MCAP files of a recording: ``[path]`` for a file; for a rosbag2 bag directory (what
+    ``ros2 bag record`` writes) the files its ``metadata.yaml`` lists in ``relative_file_paths``
+    that exist, else its ``*.mcap`` sorted by name.  BagNotFoundError / BagReadError if none."""
+    path = Path(path)
+    if not path.exists():
+        raise BagNotFoundError(f"recording {path} does not exist")
+    if not path.is_dir():
+        return [path]
+    files: list[Path] = []
+    meta = path / "metadata.yaml"
+    if meta.is_file():
+        try:
+            info = bag_info.parse(meta.read_text())
+            files = [path / p for p in info.get("relative_file_paths", [])]
+        except (OSError, ValueError, AttributeError, TypeError):   # unreadable metadata.yaml: fall back
+            files = []
+    files = [f for f in files if f.is_file()] or sorted(path.glob("*.mcap"))
+    if not files:
+        raise BagReadError(f"recording {path}: the directory holds no .mcap file")
+    return files
 
 
 class BagReader:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..bag.decode import (FixedLayout, UndecodableChannel, array_labels, float64_layout, joint_state_layout,
                           labelled_array_layout, message_decoder)
-from ..bag.reader import BagNotFoundError, BagReader, BagReadError, ChannelInfo, ReadReport
+from ..bag.reader import BagNotFoundError, BagReader, BagReadError, ChannelInfo, ReadReport, bag_files
 from ..core.params import PlantParameters
 from ..topics import (CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, GROUND_TRUTH, GROUND_TRUTH_FIELDS,
                       JOINT_STATES, MEASURED_JOINT_STATES, REFERENCE, VALVE_COMMAND, normalize_namespace)
@@ -359,21 +359,10 @@ def _run_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, Any]:
 
 
 def _mcap_files(path: Path) -> list[Path]:
-    if path.is_dir():   # a rosbag2 bag directory: its files in metadata.yaml's order, else sorted
-        files = []
-        meta = path / "metadata.yaml"
-        if meta.is_file():
-            try:
-                import yaml
-                info = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {})
-                files = [path / p for p in info.get("relative_file_paths", [])]
-            except Exception:  # noqa: BLE001
-                files = []
-        files = [f for f in files if f.is_file()] or sorted(path.glob("*.mcap"))
-        if not files:
-            raise RecordingError(f"{path}: directory holds no .mcap file")
-        return files
-    return [path]
+    try:
+        return bag_files(path)
+    except BagReadError as exc:
+        raise RecordingError(str(exc)) from None
 
 
 def _topic(topics: dict[tuple[str, str], _Topic], where: tuple[str, str], keep: frozenset[str] | None) -> _Topic:
