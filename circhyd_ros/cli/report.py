@@ -5,13 +5,13 @@
 
 One recording: OUTPUT/metrics.json, tracking.png, adaptation.png (when the controller
 diagnostics were recorded).  Several: the same in OUTPUT/<file stem>/ for each, and
-OUTPUT/comparison.md, comparison.csv, comparison.png.  Any recording made by this package
-works (lock-step, real time, replayed, re-evaluated).  A truncated file or one with a damaged
-chunk is an error naming what could not be read, unless ``--allow-partial`` (then reported from
-what was readable, with a warning saying what was skipped); ``--reevaluated`` shows the commands
-``reevaluate`` added instead of the recorded ones.  Exit status: 0 when every file was reported,
-1 when a file could not be read or was damaged (the others are still reported), 2 for a usage
-error.
+OUTPUT/comparison.md, comparison.csv, comparison.png.  Any recording made by this package works
+(lock-step, real time, replayed, re-evaluated), and a rig's (measured_joint_states, joint_states,
+valve_command): the metrics it cannot compute are listed with why; ``--reference-params FILE``
+(the controller's parameter file) gives it the reference.  A damaged file is an error naming what
+could not be read, unless ``--allow-partial``; ``--reevaluated`` shows reevaluate's commands.
+Exit status: 0 when every file was reported, 1 when a file could not be read or was damaged
+(the others are still reported), 2 for a usage error.
 """
 from __future__ import annotations
 
@@ -38,6 +38,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="valve limit for the saturation count (default: the recorded plant.valve_limit)")
     parser.add_argument("--window-start", type=float, default=None, metavar="S",
                         help="evaluate t >= S (default 20 s, or the second half of a run shorter than 40 s)")
+    parser.add_argument("--reference-params", type=Path, default=None, metavar="FILE",
+                        help="the controller's parameter file: its reference.* is theta_d for recordings "
+                             "without a reference (sampled from the first joint_states, as the controller does)")
     args = parser.parse_args(argv)
     if args.label is not None and len(args.label) != len(args.recordings):
         parser.error(f"--label given {len(args.label)} times for {len(args.recordings)} recordings")
@@ -48,8 +51,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def _reference(path: Path):
+    """The controller's trajectory from its parameter file; None and a line on stderr if unusable."""
+    from circhyd_ros.core.params import ParameterError
+    from circhyd_ros.core.reference import trajectory_from_params
+    from circhyd_ros.ros.node_params import load_node_groups
+
+    try:
+        return trajectory_from_params(load_node_groups([path], "controller")["reference"])
+    except (OSError, ParameterError, ValueError) as exc:
+        print(f"report: error: --reference-params {path}: {exc}", file=sys.stderr)
+        return None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    reference = _reference(args.reference_params) if args.reference_params is not None else None
+    if args.reference_params is not None and reference is None:
+        return 2
     from circhyd_ros.report.recordings import (_unique_dirs, format_metrics, report_recording,
                                                write_comparison)
     from circhyd_ros.report.series import PartialRecordingError
@@ -63,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             report = report_recording(path, out, label=label, namespace=args.namespace,
                                       valve_limit_v=args.valve_limit, window_start=args.window_start,
-                                      reevaluated=args.reevaluated, allow_partial=args.allow_partial)
+                                      reevaluated=args.reevaluated, allow_partial=args.allow_partial,
+                                      reference=reference)
         except OSError as exc:
             print(f"report: cannot write to {out}: {exc}", file=sys.stderr)
             return 1

@@ -44,14 +44,59 @@ def evaluation_start(duration: float) -> float:
     return 20.0 if duration >= 40.0 else 0.5 * duration
 
 
+def _window(t: np.ndarray, window_start: float | None) -> tuple[float, np.ndarray]:
+    """Start of the evaluation window (default :func:`evaluation_start`) and its sample mask."""
+    if t.size == 0:
+        raise ValueError("no samples to evaluate")
+    duration = float(t[-1] - t[0]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
+    start = evaluation_start(duration) + t[0] if window_start is None else window_start
+    mask = t >= start - 1e-9
+    if not mask.any():
+        raise ValueError(f"no samples after t = {start} s")
+    return float(start), mask
+
+
+def command_metrics(time: Sequence[float], command: Sequence[float], valve_limit: float,
+                    window_start: float | None = None) -> dict[str, float]:
+    """Effort over t >= ``window_start``: what needs the valve command alone.
+
+    ``saturation_fraction`` counts samples whose command sits at the valve limit;
+    ``chattering_v_per_step`` is mean |u_k - u_(k-1)|.
+    """
+    t, u = np.asarray(time, dtype=float), np.asarray(command, dtype=float)
+    if u.shape != t.shape:
+        raise ValueError("time and command must have equal length")
+    start, mask = _window(t, window_start)
+    uw = u[mask]
+    return {
+        "window_start_s": start,
+        "rms_u_v": float(np.sqrt(np.mean(uw ** 2))),
+        "max_abs_u_v": float(np.max(np.abs(uw))),
+        "saturation_fraction": float(np.mean(np.abs(uw) >= valve_limit * (1.0 - 1e-9))),
+        "chattering_v_per_step": float(np.mean(np.abs(np.diff(uw)))) if uw.size > 1 else 0.0,
+        "samples": int(uw.size),
+    }
+
+
+def estimate_metrics(time: Sequence[float], measured: Sequence[float], estimate: Sequence[float],
+                     window_start: float | None = None) -> dict[str, float]:
+    """The filter's angle estimate x1 against the measured angle over t >= ``window_start``:
+    RMS and max |theta_measured - x1| (deg), what a recording without ground truth still shows."""
+    t = np.asarray(time, dtype=float)
+    y, x1 = np.asarray(measured, dtype=float), np.asarray(estimate, dtype=float)
+    if not (y.shape == x1.shape == t.shape):
+        raise ValueError("time, measured and estimate must have equal length")
+    start, mask = _window(t, window_start)
+    r = (y - x1)[mask]
+    return {"estimate_residual_rms_deg": float(np.sqrt(np.mean(r ** 2)) * DEG_PER_RAD),
+            "estimate_residual_max_deg": float(np.max(np.abs(r)) * DEG_PER_RAD)}
+
+
 def tracking_metrics(time: Sequence[float], reference: Sequence[float], angle: Sequence[float],
                      command: Sequence[float], valve_limit: float,
                      window_start: float | None = None) -> dict[str, float]:
-    """Error and effort over t >= ``window_start`` (default :func:`evaluation_start`).
-
-    Error is e = theta_d - theta with theta the true joint angle.  ``saturation_fraction`` counts
-    samples whose command sits at the valve limit; ``chattering_v_per_step`` is mean |u_k - u_(k-1)|.
-    """
+    """Error and effort (:func:`command_metrics`) over t >= ``window_start`` (default
+    :func:`evaluation_start`).  Error is e = theta_d - theta with theta the true joint angle."""
     t = np.asarray(time, dtype=float)
     if t.size == 0:
         raise ValueError("no samples to evaluate")
@@ -59,24 +104,15 @@ def tracking_metrics(time: Sequence[float], reference: Sequence[float], angle: S
     u = np.asarray(command, dtype=float)
     if not (r.shape == a.shape == u.shape == t.shape):   # before subtracting: no broadcasting
         raise ValueError("time, reference, angle and command must have equal length")
-    e = r - a
-    duration = float(t[-1] - t[0]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
-    start = evaluation_start(duration) + t[0] if window_start is None else window_start
-    mask = t >= start - 1e-9
-    if not mask.any():
-        raise ValueError(f"no samples after t = {start} s")
-    ew, uw, tw = e[mask], u[mask], t[mask]
+    effort = command_metrics(t, u, valve_limit, window_start)
+    mask = t >= effort["window_start_s"] - 1e-9
+    ew = (r - a)[mask]
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    finite = bool(np.all(np.isfinite(ew)) and np.all(np.isfinite(uw)))
     return {
-        "window_start_s": float(start),
+        "window_start_s": effort["window_start_s"],
         "max_abs_error_deg": float(np.max(np.abs(ew)) * DEG_PER_RAD),
         "rms_error_deg": float(np.sqrt(np.mean(ew ** 2)) * DEG_PER_RAD),
         "iae_deg_s": float(np.sum(np.abs(ew)) * dt * DEG_PER_RAD),
-        "rms_u_v": float(np.sqrt(np.mean(uw ** 2))),
-        "max_abs_u_v": float(np.max(np.abs(uw))),
-        "saturation_fraction": float(np.mean(np.abs(uw) >= valve_limit * (1.0 - 1e-9))),
-        "chattering_v_per_step": float(np.mean(np.abs(np.diff(uw)))) if uw.size > 1 else 0.0,
-        "samples": int(tw.size),
-        "finite": finite,
+        **{k: v for k, v in effort.items() if k != "window_start_s"},
+        "finite": bool(np.all(np.isfinite(ew)) and np.all(np.isfinite(u[mask]))),
     }

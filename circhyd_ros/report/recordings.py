@@ -19,7 +19,8 @@ from ..core.metrics import METRIC_ROWS
 from .formatting import csv_text, json_safe
 
 from .plots import adaptation_figure, comparison_figure, save_png, tracking_figure
-from .series import Recording, RecordingError, recording_metrics, series_from_recording
+from ..core.reference import Trajectory
+from .series import Recording, RecordingError, recording_metrics, series_from_recording, with_reference
 
 ADAPTATION_SERIES = ("phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain")
 #: Stretches a long run is cut into for its figures (see :func:`plotted`).
@@ -51,10 +52,13 @@ def run_figures(source: str | Path | Mapping[str, Any], output_dir: str | Path, 
     series = (series_from_recording(source, namespace, reevaluated, allow_partial=allow_partial,
                                     series=REPORT_SERIES) if isinstance(source, (str, Path)) else source)
     out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
     if title is None:
         title = _title(series)
     series = plotted(series)
-    written = {"tracking": save_png(tracking_figure(series, title), out / "tracking.png")}
+    written = {}
+    if "reference" in series:   # without one (a rig's recording, no --reference-params) there is no error to draw
+        written["tracking"] = save_png(tracking_figure(series, title), out / "tracking.png")
     if has_adaptation(series):
         written["adaptation"] = save_png(adaptation_figure(series, title and f"{title}\nparameter estimates "
                                                                              f"and proportional gain"),
@@ -124,7 +128,7 @@ class RecordingReport:
                 "rms_error_deg": m.get("rms_error_deg"), "iae_deg_s": m.get("iae_deg_s"),
                 "rms_u_v": m.get("rms_u_v"), "max_abs_u_v": m.get("max_abs_u_v"),
                 "chattering_v_per_step": m.get("chattering_v_per_step"),
-                "saturation_percent": 100.0 * m["saturation_fraction"], "phi_hat_1_final": phi[0],
+                "saturation_percent": 100.0 * m.get("saturation_fraction", math.nan), "phi_hat_1_final": phi[0],
                 "phi_hat_2_final": phi[1], "phi_hat_3_final": phi[2], "k_fs_final": m.get("k_fs_final"),
                 "truncated": self.series.truncated, "notes": "; ".join(self.series.notes)}
 
@@ -133,10 +137,15 @@ def format_metrics(report: RecordingReport) -> str:
     """The metrics of one recording as an aligned text table."""
     m = report.metrics
     head = (f"{report.label}: {m.get('duration_s', math.nan):g} s, metrics over t >= {m['window_start_s']:g} s "
-            f"({m['samples']} samples, angle from {m['angle_source']})")
+            f"({m['samples']} samples, angle from {m['angle_source'] or 'nowhere'})")
     lines = [head, "-" * len(head)]
+    missing = m.get("not_computed") or {}
     for key, label, unit in METRIC_ROWS:
-        lines.append(f"{label:<12} {m[key]:>12.5g}  {unit}")
+        lines.append(f"{label:<12} {m[key]:>12.5g}  {unit}" if key in m else f"{label:<12} {'--':>12}  "
+                     f"not computed: {missing.get(key, 'not recorded')}")
+    for key, label in (("estimate_residual_rms_deg", "RMS y - x1"), ("estimate_residual_max_deg", "max |y - x1|")):
+        if key in m:
+            lines.append(f"{label:<12} {m[key]:>12.5g}  deg")
     if "phi_hat_final" in m:
         lines.append(f"{'phi_hat end':<12} [{', '.join(f'{v:.4g}' for v in m['phi_hat_final'])}]")
     if "k_fs_final" in m:
@@ -164,9 +173,9 @@ def comparison_table(reports: Sequence[RecordingReport]) -> str:
                           + ([f"{m['samples_missing']} samples missing"] if m.get("samples_missing") else [])
                           + ([f"angle: {m['angle_source']}"] if m.get("angle_source") != "angle" else []))
         lines.append(f"| {r.label} | {m.get('controller', '')} | >= {m['window_start_s']:.3g} | "
-                     f"{_fmt(m['max_abs_error_deg'])} | {_fmt(m['rms_error_deg'])} | {_fmt(m['iae_deg_s'])} | "
-                     f"{_fmt(m['rms_u_v'])} | {_fmt(m['chattering_v_per_step'])} | "
-                     f"{_fmt(100.0 * m['saturation_fraction'])} | "
+                     f"{_fmt(m.get('max_abs_error_deg'))} | {_fmt(m.get('rms_error_deg'))} | "
+                     f"{_fmt(m.get('iae_deg_s'))} | {_fmt(m.get('rms_u_v'))} | {_fmt(m.get('chattering_v_per_step'))} | "
+                     f"{_fmt(100.0 * m.get('saturation_fraction', math.nan))} | "
                      f"{', '.join(_fmt(float(v)) for v in phi) if phi else ''} | {_fmt(m.get('k_fs_final'))} | "
                      f"{notes} |")
     return "\n".join(lines) + "\n"
@@ -189,11 +198,14 @@ def _unique_dirs(paths: Sequence[Path]) -> list[str]:
 def report_recording(path: str | Path, output_dir: str | Path, *, label: str | None = None,
                      namespace: str | None = None, valve_limit_v: float | None = None,
                      window_start: float | None = None, reevaluated: bool = False,
-                     allow_partial: bool = False) -> RecordingReport:
+                     allow_partial: bool = False, reference: Trajectory | None = None) -> RecordingReport:
     """Metrics (metrics.json) and figures of one recording in ``output_dir`` (a damaged one
-    only with ``allow_partial``: metrics.json then lists the damage)."""
+    only with ``allow_partial``: metrics.json then lists the damage); ``reference`` the
+    controller's theta_d for a recording without one (:func:`~.series.with_reference`)."""
     path = Path(path)
     series = series_from_recording(path, namespace, reevaluated, allow_partial=allow_partial, series=REPORT_SERIES)
+    if reference is not None:
+        series = with_reference(series, reference)
     metrics = recording_metrics(series, valve_limit_v, window_start)
     metrics["file"] = str(path)
     metrics["truncated"] = series.truncated
@@ -210,16 +222,18 @@ def report_recording(path: str | Path, output_dir: str | Path, *, label: str | N
 
 
 def write_comparison(reports: Sequence[RecordingReport], output_dir: str | Path) -> dict[str, Path]:
-    """comparison.md, comparison.csv and comparison.png of several recordings."""
+    """comparison.md, comparison.csv and (when every one has a reference) comparison.png of several recordings."""
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     md = out / "comparison.md"
     md.write_text("# Recordings compared\n\n" + comparison_table(reports))
     csv_path = out / "comparison.csv"
     csv_path.write_text(comparison_csv(reports))
-    png = save_png(comparison_figure([(r.label, r.series) for r in reports], title="Recordings compared"),
-                   out / "comparison.png")
-    return {"markdown": md, "csv": csv_path, "figure": png}
+    written = {"markdown": md, "csv": csv_path}
+    if all("reference" in r.series for r in reports):   # the figure overlays tracking errors
+        written["figure"] = save_png(comparison_figure([(r.label, r.series) for r in reports],
+                                                       title="Recordings compared"), out / "comparison.png")
+    return written
 
 
 def report_recordings(paths: Sequence[str | Path], output_dir: str | Path, *, labels: Sequence[str] | None = None,

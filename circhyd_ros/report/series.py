@@ -23,6 +23,7 @@ from ..bag.decode import (FixedLayout, UndecodableChannel, array_labels, float64
                           labelled_array_layout, message_decoder)
 from ..bag.reader import BagNotFoundError, BagReader, BagReadError, ChannelInfo, ReadReport, bag_files
 from ..core.params import PlantParameters
+from ..core.reference import Trajectory
 from ..topics import (CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, GROUND_TRUTH, GROUND_TRUTH_FIELDS,
                       JOINT_STATES, MEASURED_JOINT_STATES, REFERENCE, VALVE_COMMAND, normalize_namespace)
 from ..topics import LOOP_TOPICS as TOPICS
@@ -662,40 +663,102 @@ def angle_for_metrics(series: Mapping[str, np.ndarray]) -> tuple[str, np.ndarray
                          "or joint_states)")
 
 
+#: Why a metric is missing, by what the recording lacks.
+_NO_REFERENCE = ("no reference recorded (topics reference, controller/diagnostics): "
+                 "give the controller's parameter file (report --reference-params FILE)")
+_NO_COMMAND = "no valve command recorded (topics valve_command, controller/diagnostics)"
+_NO_ANGLE = "no joint angle recorded (plant/ground_truth, measured_joint_states, joint_states)"
+_NO_ESTIMATE = "needs both measured_joint_states and the filter's joint_states"
+TRACKING_KEYS = ("max_abs_error_deg", "rms_error_deg", "iae_deg_s")
+COMMAND_KEYS = ("rms_u_v", "max_abs_u_v", "saturation_fraction", "chattering_v_per_step")
+ESTIMATE_KEYS = ("estimate_residual_rms_deg", "estimate_residual_max_deg")
+
+
+def with_reference(series: Recording, trajectory: Trajectory) -> Recording:
+    """``series`` with ``reference`` theta_d from ``trajectory`` (what the controller was given,
+    :func:`~circhyd_ros.core.reference.trajectory_from_params`), on the controller's time
+    origin: its first estimate (joint_states), else the first sample.  A recorded reference is
+    replaced (``notes`` says so)."""
+    t = np.asarray(series["time"], dtype=float)
+    x1 = series.get("x1")
+    first = np.flatnonzero(~np.isnan(np.asarray(x1, dtype=float))) if x1 is not None else np.arange(t.size)
+    t0 = t[first[0]] if first.size else t[0]
+    if "reference" in series:
+        series.notes.append("the recorded reference replaced by the one given")
+    series["reference"] = np.array([trajectory.sample(max(0.0, float(tk - t0))).angle for tk in t])
+    series.sources["reference"] = "given reference"
+    return series
+
+
+def _present(series: Mapping[str, np.ndarray], *names: str) -> np.ndarray:
+    """Samples where every series ``names`` was received (NaN-free where presence is unknown)."""
+    present = getattr(series, "present", None) or {}
+    sources = getattr(series, "sources", None) or {}
+    keep = np.ones(np.asarray(series["time"]).size, dtype=bool)
+    for name in names:
+        source = sources.get(name, "")
+        keep &= present[source] if present and source in present else ~np.isnan(np.asarray(series[name], float))
+    return keep
+
+
 def recording_metrics(series: Mapping[str, np.ndarray], valve_limit_v: float | None = None,
                       window_start: float | None = None) -> dict[str, Any]:
-    """:func:`~circhyd_ros.core.metrics.tracking_metrics` of a recording's series.
+    """:func:`~circhyd_ros.core.metrics.tracking_metrics` of a recording's series, or as much
+    of them as it holds.
 
     The error uses the true angle (plant/ground_truth) when recorded, else the measured angle
     (``angle_source`` says which).  Samples that lack the reference, the angle or the command
-    are left out (``samples_missing`` counts them).  ``valve_limit_v`` defaults to the run
-    metadata's, else 10 V.  Adds ``phi_hat_final`` and ``k_fs_final`` when the diagnostics were
-    recorded, and ``duration_s``.
+    are left out (``samples_missing`` counts them).  A recording without a reference (what a
+    rig records: measured_joint_states, joint_states, valve_command) gets the command metrics
+    and ``not_computed`` {metric: why}; see :func:`with_reference`.  Also the filter's
+    :func:`~circhyd_ros.core.metrics.estimate_metrics` when measured_angle and x1 were recorded.
+    ``valve_limit_v`` defaults to the run metadata's, else 10 V.  Adds ``phi_hat_final`` and
+    ``k_fs_final`` when the diagnostics were recorded, and ``duration_s``.
     """
-    from ..core.metrics import tracking_metrics
+    from ..core.metrics import command_metrics, estimate_metrics, tracking_metrics
 
-    if "reference" not in series:
-        raise RecordingError("the recording holds no reference (topics reference or controller/diagnostics)")
+    try:
+        source, angle = angle_for_metrics(series)
+    except RecordingError:
+        source, angle = None, None
+    not_computed: dict[str, str] = {}
+    if "reference" not in series or angle is None:
+        not_computed.update(dict.fromkeys(TRACKING_KEYS, _NO_REFERENCE if angle is not None else _NO_ANGLE))
     if "command" not in series:
-        raise RecordingError("the recording holds no valve command (controller/diagnostics or valve_command)")
-    source, angle = angle_for_metrics(series)
+        not_computed.update(dict.fromkeys(COMMAND_KEYS, _NO_COMMAND))
+        not_computed.update({k: v for k, v in dict.fromkeys(TRACKING_KEYS, _NO_COMMAND).items()
+                             if k not in not_computed})
+    if "command" not in series and not ("measured_angle" in series and "x1" in series):
+        raise RecordingError("the recording holds no valve command (controller/diagnostics or valve_command) "
+                             "and no estimate to compare with the measurement: nothing to report")
     t = np.asarray(series["time"], dtype=float)
-    ref = np.asarray(series["reference"], dtype=float)
-    u = np.asarray(series["command"], dtype=float)
-    present = getattr(series, "present", None) or {}
-    sources = getattr(series, "sources", None) or {}
-    if present and sources:   # a missing message is left out; a recorded NaN (a diverged run) is not
-        keep = np.ones(t.size, dtype=bool)
-        for name in ("reference", source, "command"):
-            keep &= present.get(sources.get(name, ""), keep)
-    else:
-        keep = ~(np.isnan(ref) | np.isnan(angle) | np.isnan(u))
-    if not keep.any():
-        raise RecordingError("no sample holds the reference, the angle and the command together")
     limit = valve_limit(series) if valve_limit_v is None else float(valve_limit_v)
-    metrics: dict[str, Any] = tracking_metrics(t[keep], ref[keep], angle[keep], u[keep], limit, window_start)
+    metrics: dict[str, Any] = {}
+    if not any(k in not_computed for k in TRACKING_KEYS):
+        keep = _present(series, "reference", source, "command")
+        if not keep.any():
+            raise RecordingError("no sample holds the reference, the angle and the command together")
+        metrics.update(tracking_metrics(t[keep], np.asarray(series["reference"], float)[keep], angle[keep],
+                                        np.asarray(series["command"], float)[keep], limit, window_start))
+        metrics["samples_missing"] = int((~keep).sum())
+    elif "command" in series:
+        keep = _present(series, "command")
+        if not keep.any():
+            raise RecordingError("no sample holds a valve command")
+        metrics.update(command_metrics(t[keep], np.asarray(series["command"], float)[keep], limit, window_start))
+        metrics["samples_missing"] = int((~keep).sum())
+    if "measured_angle" in series and "x1" in series:
+        both = _present(series, "measured_angle", "x1")
+        if both.any():
+            metrics.update(estimate_metrics(t[both], np.asarray(series["measured_angle"], float)[both],
+                                            np.asarray(series["x1"], float)[both],
+                                            metrics.get("window_start_s", window_start)))
+            metrics.setdefault("window_start_s", float(t[both][0]) if window_start is None else window_start)
+            metrics.setdefault("samples", int(both.sum()))
+    else:
+        not_computed.update(dict.fromkeys(ESTIMATE_KEYS, _NO_ESTIMATE))
     metrics["angle_source"] = source
-    metrics["samples_missing"] = int((~keep).sum())
+    metrics["not_computed"] = not_computed
     metrics["duration_s"] = float(t[-1] - t[0]) + (float(np.median(np.diff(t))) if t.size > 1 else 0.0)
     metrics["valve_limit_v"] = limit
     if all(f"phi_hat_{i}" in series for i in (1, 2, 3)):
