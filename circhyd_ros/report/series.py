@@ -729,8 +729,9 @@ def recording_metrics(series: Mapping[str, np.ndarray], valve_limit_v: float | N
         not_computed.update({k: v for k, v in dict.fromkeys(TRACKING_KEYS, _NO_COMMAND).items()
                              if k not in not_computed})
     if "command" not in series and not ("measured_angle" in series and "x1" in series):
-        raise RecordingError("the recording holds no valve command (controller/diagnostics or valve_command) "
-                             "and no estimate to compare with the measurement: nothing to report")
+        raise RecordingError("nothing to report: the recording holds no reference, no valve command "
+                             "(controller/diagnostics or valve_command) and no estimate (joint_states) to "
+                             "compare with the measurement")
     t = np.asarray(series["time"], dtype=float)
     limit = valve_limit(series) if valve_limit_v is None else float(valve_limit_v)
     metrics: dict[str, Any] = {}
