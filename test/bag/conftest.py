@@ -10,6 +10,8 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
+
 
 def to_plain(value):
     """A ROS message (rclpy class or mcap_ros2 SimpleNamespace-like) as nested plain Python."""
@@ -89,3 +91,15 @@ def python_env() -> dict:
 
 
 PYTHON = sys.executable
+
+
+@pytest.fixture
+def h():
+    """A :class:`~test.ros.conftest.RosHarness` (nodes, executor), closed after the test."""
+    from test.ros.conftest import RosHarness
+
+    harness = RosHarness()
+    try:
+        yield harness
+    finally:
+        harness.close()

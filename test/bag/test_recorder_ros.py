@@ -25,7 +25,6 @@ from circhyd_ros.bag import qos as qos_yaml
 from circhyd_ros.bag.reader import BagReader
 from circhyd_ros.ros.recorder_node import graph_topics, run_recorder
 from circhyd_ros.ros.replay_node import ReplayNode
-from test.ros.conftest import RosHarness
 
 from .conftest import PYTHON, plain_equal, python_env, read_with_mcap, read_with_rclpy, to_plain
 
@@ -33,15 +32,6 @@ pytestmark = pytest.mark.ros
 
 RATE_HZ = 1000
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)   # the graph's LOOP_QOS
-
-
-@pytest.fixture
-def h():
-    harness = RosHarness()
-    try:
-        yield harness
-    finally:
-        harness.close()
 
 
 def _publishers(node):

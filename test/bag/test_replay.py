@@ -30,15 +30,6 @@ from .conftest import PYTHON, plain_equal, python_env, to_plain
 BEST_EFFORT = dict(qos_yaml.default_profile(), reliability="best_effort")
 
 
-@pytest.fixture
-def h():
-    harness = RosHarness()
-    try:
-        yield harness
-    finally:
-        harness.close()
-
-
 @pytest.fixture(scope="module")
 def run_recording(tmp_path_factory) -> Path:
     """A 1 s pure-core run as run_experiment records it."""
