@@ -139,13 +139,15 @@ def format_metrics(report: RecordingReport) -> str:
     head = (f"{report.label}: {m.get('duration_s', math.nan):g} s, metrics over t >= {m['window_start_s']:g} s "
             f"({m['samples']} samples, angle from {m['angle_source'] or 'nowhere'})")
     lines = [head, "-" * len(head)]
-    missing = m.get("not_computed") or {}
+    why: dict[str, list[str]] = {}
     for key, label, unit in METRIC_ROWS:
-        lines.append(f"{label:<12} {m[key]:>12.5g}  {unit}" if key in m else f"{label:<12} {'--':>12}  "
-                     f"not computed: {missing.get(key, 'not recorded')}")
+        lines.append(f"{label:<12} {m[key]:>12.5g}  {unit}" if key in m else f"{label:<12} {'--':>12}")
+        if key not in m:
+            why.setdefault((m.get("not_computed") or {}).get(key, "not recorded"), []).append(label)
     for key, label in (("estimate_residual_rms_deg", "RMS y - x1"), ("estimate_residual_max_deg", "max |y - x1|")):
         if key in m:
             lines.append(f"{label:<12} {m[key]:>12.5g}  deg")
+    lines += [f"not computed ({', '.join(labels)}): {reason}" for reason, labels in why.items()]
     if "phi_hat_final" in m:
         lines.append(f"{'phi_hat end':<12} [{', '.join(f'{v:.4g}' for v in m['phi_hat_final'])}]")
     if "k_fs_final" in m:

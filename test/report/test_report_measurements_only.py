@@ -66,7 +66,7 @@ def test_a_rig_recording_gets_what_can_be_computed_and_why_not_the_rest(recordin
     for key in ESTIMATE_KEYS:
         assert 0.0 < m[key] < 1.0 and m[key] == pytest.approx(oracle[key], rel=1e-12), key
     assert m["angle_source"] == "measured_angle" and m["window_start_s"] == oracle["window_start_s"]
-    assert "not computed: no reference recorded" in out and "RMS u" in out
+    assert "not computed (max |e|, RMS e, IAE): no reference recorded" in out and "RMS u" in out
     assert not (tmp_path / "rig" / "tracking.png").exists()
 
 
