@@ -15,7 +15,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 README = REPO_ROOT / "README.md"
 MAX_README_LINES = 250
 FIRST_COMMANDS = [
-    "./tools/setup.sh && ./tools/env.sh run_experiment --engine ros --controller afsmc --duration 40 --output runs/afsmc",
+    "./tools/setup.sh && ./tools/env.sh circhyd run --engine ros --controller afsmc --duration 40 --output runs/afsmc",
     "./tools/setup.sh && ./tools/env.sh python -m pytest -q",
 ]
 #: Phrases of a lab log, not of a user's guide: a figure stands with its command and machine.
