@@ -6,7 +6,8 @@ fresh namespace for every repetition; this process records ``plant/ground_truth`
 controller's ``reference`` and injects one fault (see :data:`FAULTS`).  Per repetition it prints
 the worst |angle - reference| before (steady), during and after the fault, the time from the
 input's return to the last sample at 1 deg or more and to the last sample above the steady max
-|e| (x1.1), and whether the valve was nulled during the fault.  Prints, never asserts.
+|e| (x1.1), the peak |angle| and whether the valve was nulled (0 V applied) during the fault.
+Prints, never asserts.
 
 Run: ``./tools/env.sh python benchmarks/bench_faults.py [--repeat 3] [--faults a,b] [--json out.json]``
 (ROS_AUTOMATIC_DISCOVERY_RANGE is forced to LOCALHOST; ROS_DOMAIN_ID is kept if set, else random).
@@ -43,7 +44,7 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
-from circhyd_ros.core.params import ReferenceParameters  # noqa: E402
+from circhyd_ros.core.params import PlantParameters, ReferenceParameters  # noqa: E402
 from circhyd_ros.core.reference import trajectory_from_params  # noqa: E402
 from circhyd_ros.ros import interfaces as names  # noqa: E402
 from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME  # noqa: E402
@@ -67,6 +68,7 @@ class Result:
     repetition: int
     steady_max_deg: float
     worst_deg: float
+    peak_angle_deg: float
     under_1deg_s: float | None
     back_to_steady_s: float | None
     valve_nulled: bool
@@ -241,8 +243,9 @@ def reference_at(trajectory, stamp_ns: int, origin_ns: int) -> float:
     return trajectory.sample(round((stamp_ns - origin_ns) / PERIOD_NS) * PERIOD_NS * 1e-9).angle
 
 
-def tracking_errors(truth: list[bytes], reference: list[bytes]) -> tuple[list[int], list[float], list[float]]:
-    """Stamps, |angle - reference| (deg) and applied command per ground-truth sample.
+def tracking_errors(truth: list[bytes], reference: list[bytes]
+                    ) -> tuple[list[int], list[float], list[float], list[float]]:
+    """Stamps, |angle - reference| (deg), |angle| (deg) and applied command per ground-truth sample.
 
     The reference is the controller's at the same stamp; where it published none (it was down,
     or dropped the estimate), the trajectory from the controller's last time origin (inferred from
@@ -257,7 +260,7 @@ def tracking_errors(truth: list[bytes], reference: list[bytes]) -> tuple[list[in
         fits = origins and abs(reference_at(trajectory, stamp, origins[-1]) - msg.position[0]) < 1e-6
         if not fits and stamp < Y2038_NS:
             origins.append(stamp)
-    stamps, errors, commands = [], [], []
+    stamps, errors, angles, commands = [], [], [], []
     for data in truth:
         row = names.decode_labelled(deserialize_message(data, Float64MultiArray))
         stamp = int(row["stamp_sec"]) * 1_000_000_000 + int(row["stamp_nanosec"])
@@ -267,8 +270,9 @@ def tracking_errors(truth: list[bytes], reference: list[bytes]) -> tuple[list[in
             ref = reference_at(trajectory, stamp, origin)
         stamps.append(stamp)
         errors.append(abs(row["angle"] - ref) / DEG)
+        angles.append(abs(row["angle"]) / DEG)
         commands.append(row["applied_command"])
-    return stamps, errors, commands
+    return stamps, errors, angles, commands
 
 
 def last_above(stamps: list[int], errors: list[float], start_ns: int, level: float) -> float | None:
@@ -302,14 +306,19 @@ def run_repetition(fault: str, repetition: int, args, context: Context, logs: Pa
     finally:
         graph.close()
         camp.close()
-    stamps, errors, commands = tracking_errors(camp.truth, camp.reference)
+    stamps, errors, angles, commands = tracking_errors(camp.truth, camp.reference)
     steady = max((e for s, e in zip(stamps, errors) if baseline_from <= s < fault_start), default=math.nan)
     during = [(s, e, u) for s, e, u in zip(stamps, errors, commands) if s >= fault_start]
+    peak = max((a for s, a in zip(stamps, angles) if s >= fault_start), default=math.nan)
     nulled_until = input_back + int(1e9 * args.null_window)
-    return Result(fault, repetition, steady, max((e for _, e, _ in during), default=math.nan),
+    return Result(fault, repetition, steady, max((e for _, e, _ in during), default=math.nan), peak,
                   last_above(stamps, errors, input_back, ONE_DEG),
                   last_above(stamps, errors, input_back, STEADY_MARGIN * steady),
                   any(u == 0.0 for s, _, u in during if s <= nulled_until), len(stamps), note)
+
+
+def load_average() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg()) + f" ({os.cpu_count()} cores)"
 
 
 def fmt(value: float | None, digits: int = 2) -> str:
@@ -317,23 +326,27 @@ def fmt(value: float | None, digits: int = 2) -> str:
 
 
 def table(results: list[Result], after: float) -> str:
-    head = (f"{'fault':16} {'rep':>4} {'steady max|e| deg':>17} {'worst |e| deg':>13} "
+    head = (f"{'fault':16} {'rep':>4} {'steady max|e| deg':>17} {'worst |e| deg':>13} {'peak |angle| deg':>16} "
             f"{'<1 deg after s':>14} {'to steady s':>11} {'valve nulled':>12}")
     lines = [head, "-" * len(head)]
     for fault in dict.fromkeys(r.fault for r in results):
         rows = [r for r in results if r.fault == fault]
         for r in rows:
             lines.append(f"{fault:16} {r.repetition:>4} {fmt(r.steady_max_deg):>17} {fmt(r.worst_deg):>13} "
+                         f"{fmt(r.peak_angle_deg):>16} "
                          f"{fmt(r.under_1deg_s):>14} {fmt(r.back_to_steady_s):>11} "
                          f"{'yes' if r.valve_nulled else 'no':>12}" + (f"  ({r.note})" if r.note else ""))
 
         def worst(values: list[float | None]) -> float | None:
             return None if any(v is None for v in values) else max(values)
         lines.append(f"{fault:16} {'worst':>4} {fmt(max(r.steady_max_deg for r in rows)):>17} "
-                     f"{fmt(max(r.worst_deg for r in rows)):>13} {fmt(worst([r.under_1deg_s for r in rows])):>14} "
+                     f"{fmt(max(r.worst_deg for r in rows)):>13} {fmt(max(r.peak_angle_deg for r in rows)):>16} "
+                     f"{fmt(worst([r.under_1deg_s for r in rows])):>14} "
                      f"{fmt(worst([r.back_to_steady_s for r in rows])):>11} "
-                     f"{sum(r.valve_nulled for r in rows)}/{len(rows):>10}")
-    lines.append(f"('never': still above the level at the end of the {after:g} s window after the input returned)")
+                     f"{f'{sum(r.valve_nulled for r in rows)}/{len(rows)}':>12}")
+    stops = PlantParameters()
+    lines.append(f"('never': still above the level at the end of the {after:g} s window after the input returned; "
+                 f"end stops at {stops.end_stop_min / DEG:.0f} and {stops.end_stop_max / DEG:.0f} deg)")
     return "\n".join(lines)
 
 
@@ -357,7 +370,7 @@ def main(argv=None) -> int:
         return 2
     logs = Path(tempfile.mkdtemp(prefix="circhyd_faults_"))
     print(f"bench_faults: {len(faults)} fault(s) x {args.repeat}, ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}, "
-          f"logs in {logs}", flush=True)
+          f"logs in {logs}, load average {load_average()}", flush=True)
     for fault in faults:
         print(f"  {fault}: {FAULTS[fault][0]}")
     context = Context()
@@ -380,7 +393,7 @@ def main(argv=None) -> int:
             p.wait()
         signal.signal(signal.SIGTERM, previous)
         context.try_shutdown()
-    print()
+    print(f"\nload average at the end {load_average()}")
     print(table(results, args.after))
     if args.json:
         args.json.write_text(json.dumps([asdict(r) for r in results], indent=1))
