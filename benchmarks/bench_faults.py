@@ -175,7 +175,8 @@ BUSY: list[subprocess.Popen] = []         # load-burst processes, killed at exit
 
 
 def cpu_burst(camp: Campaign, seconds: float) -> None:
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(os.cpu_count() or 2)]
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True)
+             for _ in range(os.cpu_count() or 2)]
     BUSY.extend(procs)
     try:
         camp.spin(seconds)
