@@ -87,8 +87,6 @@ class Campaign:
         self.reference: list[bytes] = []
         self.node.create_subscription(Float64MultiArray, names.GROUND_TRUTH, self.truth.append, READER_QOS, raw=True)
         self.node.create_subscription(JointState, names.REFERENCE, self.reference.append, READER_QOS, raw=True)
-        self.rogue_command = self.node.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS)
-        self.rogue_state = self.node.create_publisher(JointState, names.JOINT_STATES, names.LOOP_QOS)
 
     def spin(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -103,14 +101,16 @@ class Campaign:
             spin_for(self.executor, SLICE)
         return True
 
-    def flood(self, publish: Callable[[int], None], rate_hz: float, seconds: float) -> None:
-        """``publish(i)`` at ``rate_hz`` for ``seconds`` on a thread, while this thread spins."""
+    def flood(self, msg_type, topic: str, message: Callable[[int], object], rate_hz: float, seconds: float) -> None:
+        """A rogue publisher on ``topic`` sends ``message(i)`` at ``rate_hz`` for ``seconds`` from a
+        thread while this thread spins; it exists only meanwhile (the plant counts matched writers)."""
+        publisher = self.node.create_publisher(msg_type, topic, names.LOOP_QOS)
         stop = threading.Event()
 
         def run() -> None:
             period, t0, i = 1.0 / rate_hz, time.monotonic(), 0
             while not stop.is_set() and time.monotonic() - t0 < seconds:
-                publish(i)
+                publisher.publish(message(i))
                 i += 1
                 time.sleep(max(0.0, t0 + i * period - time.monotonic()))
         thread = threading.Thread(target=run, daemon=True)
@@ -121,6 +121,7 @@ class Campaign:
         finally:
             stop.set()
             thread.join(2.0)
+            self.node.destroy_publisher(publisher)
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
@@ -188,17 +189,17 @@ def cpu_burst(camp: Campaign, seconds: float) -> None:
 
 
 def rogue_writer(camp: Campaign, graph: Graph) -> int:
-    camp.flood(lambda i: camp.rogue_command.publish(Float64(data=10.0)), 2000.0, 1.0)
+    camp.flood(Float64, names.VALVE_COMMAND, lambda i: Float64(data=10.0), 2000.0, 1.0)
     return time.time_ns()
 
 
 def implausible(camp: Campaign, graph: Graph) -> int:
-    camp.flood(lambda i: camp.rogue_state.publish(joint_state(time.time_ns(), 1e300)), 1000.0, 1.0)
+    camp.flood(JointState, names.JOINT_STATES, lambda i: joint_state(time.time_ns(), 1e300), 1000.0, 1.0)
     return time.time_ns()
 
 
 def far_future(camp: Campaign, graph: Graph) -> int:
-    camp.flood(lambda i: camp.rogue_state.publish(joint_state(Y2038_NS + i * PERIOD_NS, 0.0)), 1000.0, 0.1)
+    camp.flood(JointState, names.JOINT_STATES, lambda i: joint_state(Y2038_NS + i * PERIOD_NS, 0.0), 1000.0, 0.1)
     return time.time_ns()
 
 
