@@ -58,7 +58,8 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from circhyd_ros.core.closed_loop import ExperimentConfig  # noqa: E402
-from circhyd_ros.core.params import PlantNodeParameters, TimingParameters  # noqa: E402
+from circhyd_ros.core.params import TimingParameters  # noqa: E402
+from circhyd_ros.ros.node_params import PlantNodeParameters  # noqa: E402
 from circhyd_ros.ros import interfaces as names  # noqa: E402
 from circhyd_ros.ros.controller_node import ControllerNode  # noqa: E402
 from circhyd_ros.ros.filter_node import AngleFilter  # noqa: E402

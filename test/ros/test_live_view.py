@@ -28,7 +28,7 @@ from websockets.sync.client import connect
 
 from circhyd_ros.bag.reader import BagReader
 from circhyd_ros.cli import run_experiment
-from circhyd_ros.core.params import DEFAULT_JOINT_NAME
+from circhyd_ros.ros.node_params import DEFAULT_JOINT_NAME
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.cli.write_layout import foxglove_layout
 from circhyd_ros.ros.controller_node import ControllerNode
