@@ -1,0 +1,1 @@
+"""Numba-compiled closed loop: the scalar core's plant, sensor, filter and laws, for campaigns."""
