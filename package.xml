@@ -35,6 +35,8 @@
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <!-- the fast core (circhyd_ros.core.fast); rosdistro's python3-numba has no Ubuntu noble entry -->
+  <exec_depend>python3-numba-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

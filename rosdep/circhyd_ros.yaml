@@ -31,3 +31,12 @@ python3-rosbags-pip:
   ubuntu:
     pip:
       packages: [rosbags]
+# rosdistro's python3-numba names Debian and Ubuntu bionic/focal only, not noble (Jazzy):
+# numba and its llvmlite from PyPI.
+python3-numba-pip:
+  debian:
+    pip:
+      packages: [numba]
+  ubuntu:
+    pip:
+      packages: [numba]

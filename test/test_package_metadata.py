@@ -21,6 +21,7 @@ ROSDEP_KEYS = {
     'zstandard': 'python3-zstandard',      # zstd chunk compression (circhyd_ros.bag reader)
     'lz4': 'python3-lz4',                  # lz4 chunk compression (circhyd_ros.bag reader)
     'foxglove': 'python3-foxglove-sdk-pip',  # live_view: Foxglove WebSocket server
+    'numba': 'python3-numba-pip',          # core.fast: the compiled closed loop
     'websockets': 'python3-websockets',
     'rosbags': 'python3-rosbags-pip',      # tests: an independent rosbag2 reader
 }
@@ -39,6 +40,8 @@ REQUIREMENT_KEYS = {
     'pyyaml': ('python3-yaml',),
     'matplotlib': ('python3-matplotlib',),
     'foxglove-sdk': ('python3-foxglove-sdk-pip',),
+    'numba': ('python3-numba-pip',),
+    'llvmlite': ('python3-numba-pip',),   # Numba's compiler back end: pip installs it with numba
     'setuptools': ('python3-setuptools',),
     'wheel': (),                          # pip's build backend helper; colcon does not need it
     'colcon-common-extensions': ('python3-colcon-common-extensions',),

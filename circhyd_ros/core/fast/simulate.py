@@ -1,0 +1,83 @@
+"""``simulate_fast(config)``: :func:`~circhyd_ros.core.closed_loop.simulate` on the Numba kernel of :mod:`.loop`.
+
+Same :class:`~circhyd_ros.core.closed_loop.SimulationResult` (series and metrics); the
+nonlinear plant only (``plant_model="reduced"`` is refused with ValueError).  The first call
+in a fresh cache compiles the kernels (about a minute); later calls load them from
+``__pycache__`` in well under a second.
+"""
+from __future__ import annotations
+
+import random
+from typing import Callable
+
+import numpy as np
+
+from ..closed_loop import SERIES, ExperimentConfig, SimulationResult, experiment_metrics
+from ..control.sliding_mode import SlidingModeController
+from ..control.registry import law_class
+from ..differentiators import LevantDifferentiator, TrackingFilter, make_differentiator
+from ..fuzzy import _RULE_VALUES
+from ..plant import NonlinearPlant
+from ..reference import trajectory_from_params
+from ..sensor import AngleSensor
+from .loop import (COLUMNS, FILTER_LEVANT, FILTER_TRACKING, LAW_PID, LAW_SLIDING, PID_FIELDS, SM_FIELDS,
+                   run_loop)
+from .plant import plant_constants
+from .reference import reference_array
+
+assert sorted(COLUMNS) == sorted(SERIES), "fast.loop.COLUMNS must name closed_loop.SERIES"
+
+
+def _law_arrays(config: ExperimentConfig) -> tuple[int, np.ndarray]:
+    cls = law_class(config.law)
+    p = config.controller_params.validated()
+    if issubclass(cls, SlidingModeController):
+        flags = {"adaptive": float(cls.adaptive), "fuzzy": float(cls.fuzzy)}
+        return LAW_SLIDING, np.array([float(flags[f]) if f in flags else float(getattr(p, f, 0.0))
+                                      for f in SM_FIELDS])
+    if config.law == "pid":
+        return LAW_PID, np.array([float(getattr(p, f)) for f in PID_FIELDS])
+    raise ValueError(f"the fast engine has no kernel for law {config.law!r}")
+
+
+def _filter_arrays(config: ExperimentConfig) -> tuple[int, np.ndarray, float, int]:
+    estimator = make_differentiator(config.timing.sample_period, config.filter)
+    if isinstance(estimator, TrackingFilter):
+        return FILTER_TRACKING, np.array(estimator._k), 0.0, 0
+    if isinstance(estimator, LevantDifferentiator):
+        return FILTER_LEVANT, np.array(estimator._g), estimator._h, config.filter.levant_substeps
+    raise ValueError(f"the fast engine has no kernel for filter {config.filter.method!r}")
+
+
+def simulate_fast(config: ExperimentConfig, progress: Callable[[float], None] | None = None) -> SimulationResult:
+    """Run ``config`` on the compiled kernel; agrees with ``simulate(config)`` (see test/core/test_fast_core.py).
+
+    ``progress(1.0)`` is called once at the end.  A non-finite law command raises ValueError as
+    ``simulate`` does.
+    """
+    if config.plant_model != "nonlinear":
+        raise ValueError(f"the fast engine runs the nonlinear plant only (got plant_model={config.plant_model!r})")
+    law, q = _law_arrays(config)
+    method, gains, levant_h, levant_substeps = _filter_arrays(config)
+    T, n = config.timing.sample_period, config.samples
+    plant = NonlinearPlant(config.plant, config.timing)
+    s0 = plant.state()
+    x0 = np.array([s0.angle, s0.velocity, s0.pressure_1, s0.pressure_2, 0.0, 0.0])  # at rest: spool at 0
+    sensor = AngleSensor(config.sensor)
+    sp = sensor.params
+    if sp.noise_std > 0.0:      # AngleSensor.read's calls, in its order
+        rng = random.Random(sp.seed)
+        noise = np.array([rng.gauss(0.0, sp.noise_std) for _ in range(n)])
+    else:
+        noise = np.zeros(n)
+    reference = reference_array(trajectory_from_params(config.reference), T, n)
+    out = np.empty((n, len(COLUMNS)))
+    failed = run_loop(plant_constants(config.plant), T, config.plant.substeps, config.timing.computation_delay,
+                      config.plant.valve_limit, x0, noise, sp.range_min, sensor.resolution, 2 ** sp.adc_bits - 1,
+                      method, gains, levant_h, levant_substeps, reference, law, q, np.array(_RULE_VALUES), out)
+    if failed >= 0:
+        raise ValueError(f"valve command must be finite (got nan at sample {failed})")
+    series = {name: out[:, COLUMNS.index(name)].copy() for name in SERIES}
+    if progress is not None:
+        progress(1.0)
+    return SimulationResult(config, series, experiment_metrics(config, series))
