@@ -8,6 +8,11 @@ a lower bound of its cost).  CPU time (time.process_time) per sample and per run
 """
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # measure this checkout
+
 import argparse
 import time
 
