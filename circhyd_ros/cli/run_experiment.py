@@ -2,7 +2,8 @@
 
     run_experiment --controller afsmc --payload-kg 10 --duration 40 --output runs/case2
 
-``--engine core`` runs the pure-core simulation; ``--engine ros`` runs the plant, filter and
+``--engine core`` runs the pure-core simulation (``--engine fast``: the same on the Numba kernel of
+circhyd_ros.core.fast, nonlinear plant only); ``--engine ros`` runs the plant, filter and
 controller nodes in one process (lock-step by default, ``--realtime`` for wall clock).  Both take
 the parameter files' physical, sensor, filter, timing, reference and controller values; the ROS
 engine hands the files to the nodes as ``ros2 run ... --params-file`` does (so the node-only
@@ -52,8 +53,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--output", type=Path, default=None, metavar="DIR",
                         help="write metrics.json (and the time series) here")
     parser.add_argument("--seed", type=int, default=None, help="sensor noise seed")
-    parser.add_argument("--engine", choices=("core", "ros"), default="core",
-                        help="pure-core simulation or the ROS graph in one process")
+    parser.add_argument("--engine", choices=("core", "fast", "ros"), default="core",
+                        help="pure-core simulation, the same compiled with Numba (fast, nonlinear plant only), "
+                        "or the ROS graph in one process")
     parser.add_argument("--realtime", action="store_true", help="ROS engine: wall-clock 1 kHz, not lock-step")
     parser.add_argument("--plant-model", choices=("nonlinear", "reduced"), default="nonlinear",
                         help="nonlinear plant (1)-(8) or the reduced model (9)")
@@ -77,6 +79,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             args.namespace = normalize_namespace(args.namespace)
         except ValueError as exc:
             parser.error(f"--namespace: {exc}")
+    if args.engine == "fast" and args.plant_model != "nonlinear":
+        parser.error("--engine fast simulates the nonlinear plant only: use --engine core for --plant-model reduced")
     if args.engine == "ros" and args.plant_model != "nonlinear":
         parser.error("--engine ros simulates the nonlinear plant only: use --engine core for --plant-model reduced")
     return args
@@ -160,8 +164,12 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     from circhyd_ros.bag import BagError
     try:
-        if args.engine == "core":
-            result = simulate(config, progress=progress)
+        if args.engine in ("core", "fast"):
+            if args.engine == "fast":
+                from circhyd_ros.core.fast.simulate import simulate_fast as run
+            else:
+                run = simulate
+            result = run(config, progress=progress)
             if args.output is not None:
                 from circhyd_ros.ros.graph import recording_summary
                 from circhyd_ros.ros.series_recording import RUN_FILE, write_series_recording

@@ -193,3 +193,20 @@ def test_parameters_several_nodes_declare_must_agree(tmp_path, capsys, engine, c
     assert main(["--engine", engine, "--duration", "0.1", "--params-file", str(f)]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_fast_engine_writes_the_core_runs_metrics(tmp_path, capsys):
+    rc = main(["--engine", "fast", "--controller", "afsmc", "--payload-kg", "10", "--duration", "1", "--seed", "5",
+               "--output", str(tmp_path), "--compression", "none", "--quiet"])
+    assert rc == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["engine"] == "fast"
+    expected = simulate(experiment_from_files([], duration=1.0, law="afsmc", payload_kg=10.0, seed=5)).metrics
+    assert metrics["max_abs_error_deg"] == pytest.approx(expected["max_abs_error_deg"], rel=1e-9)
+
+
+def test_fast_engine_refuses_the_reduced_model(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--engine", "fast", "--plant-model", "reduced", "--duration", "0.1"])
+    assert exc.value.code == 2
+    assert "--engine fast simulates the nonlinear plant only" in capsys.readouterr().err
