@@ -9,6 +9,7 @@ OUTPUT/cache/*.json: run the same command again to resume an interrupted campaig
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import shlex
@@ -37,6 +38,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="simulated seconds of the drift run on the hardest stride")
     parser.add_argument("--from-cache", action="store_true",
                         help="write the tables from the cached runs only (the others marked 'not run')")
+    parser.add_argument("--engine", choices=("core", "fast"), default="core",
+                        help="the scalar core or its Numba kernel (the same figures, ~30x less CPU)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
     args.laws = [law for item in args.laws for law in item.split(",") if law]
@@ -64,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"robustness: {exc}", file=sys.stderr)
         return 2
+    scenarios = [dataclasses.replace(s, engine=args.engine) for s in scenarios]
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     started = time.perf_counter()
     try:

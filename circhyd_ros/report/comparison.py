@@ -155,6 +155,10 @@ def comparison_runs(laws: Iterable[str] = LAWS, gains: Iterable[str] = GAIN_SETS
             for case in cases for g in gains for law in laws]
 
 
+#: Engines simulate_guarded runs: the scalar core, or its Numba kernel.
+ENGINES = ("core", "fast")
+
+
 class _Unstable(Exception):
     def __init__(self, time_s: float):
         super().__init__(f"|e| above the abort threshold at t = {time_s:.3f} s")
@@ -179,30 +183,49 @@ class _Watchdog:
         return getattr(self._inner, name)
 
 
-def simulate_guarded(config, abort_error_deg: float | None = ABORT_ERROR_DEG):
+def simulate_guarded(config, abort_error_deg: float | None = ABORT_ERROR_DEG, engine: str = "core"):
     """simulate(config), stopped ``ABORT_GRACE_S`` after |theta_d - x1| first exceeds ``abort_error_deg``.
 
     Returns (result, status, note, stopped_at_s): status 'ok', 'unstable' (stopped) or 'diverged'
-    (non-finite error or command).
+    (non-finite error or command).  ``engine`` "fast": the same on
+    :func:`~circhyd_ros.core.fast.simulate.simulate_fast` (nonlinear plant only).
     """
     from ..core.closed_loop import simulate
     from ..core.control.registry import make_controller
 
-    status, note, stopped_at = "ok", "", None
-    if abort_error_deg is None:
-        result = simulate(config)
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
+    if engine == "fast":
+        from ..core.fast.simulate import ErrorLimitExceeded, simulate_fast
+        run = simulate_fast
     else:
+        run = simulate
+
+    def watched(limit_rad: float):
+        """The run, _Unstable once |e| > limit_rad."""
+        if engine == "fast":
+            try:
+                return simulate_fast(config, abort_error=limit_rad)
+            except ErrorLimitExceeded as exc:
+                raise _Unstable(exc.time_s) from None
         T = config.timing.sample_period
         inner = make_controller(config.law, config.controller_params, T, config.plant.valve_limit)
+        return simulate(config, controller=_Watchdog(inner, limit_rad, T))
+
+    status, note, stopped_at = "ok", "", None
+    if abort_error_deg is None:
+        result = run(config)
+    else:
+        T = config.timing.sample_period
         try:
-            result = simulate(config, controller=_Watchdog(inner, math.radians(abort_error_deg), T))
+            result = watched(math.radians(abort_error_deg))
         except _Unstable as exc:
             stopped_at = min(config.duration, math.ceil((exc.time_s + ABORT_GRACE_S) / T) * T)
             status = "unstable"
             note = f"|e| > {abort_error_deg:g} deg at t = {exc.time_s:.2f} s; stopped at {stopped_at:.2f} s"
             if stopped_at < config.duration:
                 config = dataclasses.replace(config, duration=stopped_at)
-            result = simulate(config)
+            result = run(config)
     if status == "ok" and not result.metrics.get("finite", True):
         status, note = "diverged", "non-finite error or command"
     return result, status, note, stopped_at

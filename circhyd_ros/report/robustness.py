@@ -58,6 +58,7 @@ class Scenario:
     sensor_seed: int = 1
     computation_delay: float | None = None          # s; None: the default
     controller: tuple[tuple[str, Any], ...] = ()    # the law's parameters changed (remedy studies)
+    engine: str = "core"                            # comparison.ENGINES; not part of the cache key
 
     def config(self):
         """The :class:`~circhyd_ros.core.closed_loop.ExperimentConfig` of this run."""
@@ -254,7 +255,7 @@ def run_scenario(scenario: Scenario) -> dict[str, Any]:
                            "nominal": scenario.nominal}
     try:
         config = scenario.config()
-        result, status, note, stopped = simulate_guarded(config)
+        result, status, note, stopped = simulate_guarded(config, engine=scenario.engine)
         m = result.metrics
         angle = np.asarray(result["angle"], dtype=float)
         p = config.plant

@@ -36,6 +36,8 @@ SM_FIELDS = ("c1", "c2", "integral_gain", "desired_compensation", "switching_gai
  PHI2_MIN, PHI2_MAX, PHI3_MIN, PHI3_MAX, DEAD_ZONE, FILTER_HZ, SIGMA_MOD, E_MOD, S_SCALE, RATE_SCALE, GAIN_MIN,
  GAIN_MAX, RATE_TAU) = range(len(SM_FIELDS))
 PID_FIELDS = ("kp", "ki", "kd", "derivative_time_constant", "output_limit")
+#: Status codes of :func:`run_loop`.
+OK, NON_FINITE, ABORTED = 0, 1, 2
 #: Filter codes.
 FILTER_TRACKING, FILTER_LEVANT = 0, 1
 
@@ -66,8 +68,9 @@ def _normalized_gain(rules, s_n, r_n):
 
 @njit(cache=True)
 def run_loop(plant_c, T, substeps, delay, valve_limit, x0, noise, sensor_min, resolution, levels,
-             filter_method, filter_gains, levant_h, levant_substeps, reference, law, q, rules, out):
-    """Fill ``out`` (samples x COLUMNS); returns -1, or the sample whose law command was not finite."""
+             filter_method, filter_gains, levant_h, levant_substeps, reference, law, q, rules, abort_error, out):
+    """Fill ``out`` (samples x COLUMNS); returns (status, sample): OK, NON_FINITE (the law's command at
+    that sample) or ABORTED (|theta_d - x1| above ``abort_error`` there, before the law ran)."""
     n = out.shape[0]
     x = x0.copy()
     t_plant, u_applied = 0.0, 0.0
@@ -112,6 +115,8 @@ def run_loop(plant_c, T, substeps, delay, valve_limit, x0, noise, sensor_min, re
                 z0, z1, z2 = z0 + levant_h * v0, z1 + levant_h * v1, z2 + levant_h * v2
         x1, x2, x3 = z0, z1, z2
         rd, rv, ra, rj = reference[k, 0], reference[k, 1], reference[k, 2], reference[k, 3]
+        if not abs(rd - x1) <= abort_error:     # NaN trips too (report.comparison's watchdog)
+            return ABORTED, k
         # law
         if law == LAW_PID:
             e1 = rd - x1
@@ -186,7 +191,7 @@ def run_loop(plant_c, T, substeps, delay, valve_limit, x0, noise, sensor_min, re
                 ph3 = _adapt(ph3, q[G3] * sa * r3 - leak * (ph3 - q[PHI3_0]), q[PHI3_MIN], q[PHI3_MAX], T)
             command = _clamp(u, valve_limit)
         if math.isnan(command):     # base.clamp keeps NaN and clamps +-inf: control_step's guard
-            return k
+            return NON_FINITE, k
         command = _clamp(command, valve_limit)
         row[TIME], row[REF], row[REF_V], row[REF_A], row[REF_J] = t, rd, rv, ra, rj
         row[ANGLE], row[VELOCITY], row[ACCEL], row[MEASURED] = theta, omega, accel, y
@@ -197,7 +202,7 @@ def run_loop(plant_c, T, substeps, delay, valve_limit, x0, noise, sensor_min, re
         row[SPOOL], row[APPLIED] = xv, u_applied
         t_plant = plant_step(plant_c, x, t_plant, u_applied, command, T, substeps, delay)
         u_applied = command
-    return -1
+    return OK, n
 
 
 @njit(cache=True)

@@ -20,12 +20,20 @@ from ..fuzzy import _RULE_VALUES
 from ..plant import NonlinearPlant
 from ..reference import trajectory_from_params
 from ..sensor import AngleSensor
-from .loop import (COLUMNS, FILTER_LEVANT, FILTER_TRACKING, LAW_PID, LAW_SLIDING, PID_FIELDS, SM_FIELDS,
-                   run_loop)
+from .loop import (ABORTED, COLUMNS, FILTER_LEVANT, FILTER_TRACKING, LAW_PID, LAW_SLIDING, NON_FINITE,
+                   PID_FIELDS, SM_FIELDS, run_loop)
 from .plant import plant_constants
 from .reference import reference_array
 
 assert sorted(COLUMNS) == sorted(SERIES), "fast.loop.COLUMNS must name closed_loop.SERIES"
+
+
+class ErrorLimitExceeded(Exception):
+    """|theta_d - x1| went above ``abort_error`` at ``time_s`` (the sample the law did not run)."""
+
+    def __init__(self, time_s: float):
+        super().__init__(f"|e| above the abort threshold at t = {time_s:.3f} s")
+        self.time_s = time_s
 
 
 def _law_arrays(config: ExperimentConfig) -> tuple[int, np.ndarray]:
@@ -49,11 +57,13 @@ def _filter_arrays(config: ExperimentConfig) -> tuple[int, np.ndarray, float, in
     raise ValueError(f"the fast engine has no kernel for filter {config.filter.method!r}")
 
 
-def simulate_fast(config: ExperimentConfig, progress: Callable[[float], None] | None = None) -> SimulationResult:
+def simulate_fast(config: ExperimentConfig, progress: Callable[[float], None] | None = None,
+                  abort_error: float | None = None) -> SimulationResult:
     """Run ``config`` on the compiled kernel; agrees with ``simulate(config)`` (see test/core/test_fast_core.py).
 
     ``progress(1.0)`` is called once at the end.  A non-finite law command raises ValueError as
-    ``simulate`` does.
+    ``simulate`` does; ``abort_error`` (rad): :class:`ErrorLimitExceeded` once |theta_d - x1|
+    exceeds it (the check report.comparison's watchdog controller makes).
     """
     if config.plant_model != "nonlinear":
         raise ValueError(f"the fast engine runs the nonlinear plant only (got plant_model={config.plant_model!r})")
@@ -72,11 +82,14 @@ def simulate_fast(config: ExperimentConfig, progress: Callable[[float], None] | 
         noise = np.zeros(n)
     reference = reference_array(trajectory_from_params(config.reference), T, n)
     out = np.empty((n, len(COLUMNS)))
-    failed = run_loop(plant_constants(config.plant), T, config.plant.substeps, config.timing.computation_delay,
+    status, k = run_loop(plant_constants(config.plant), T, config.plant.substeps, config.timing.computation_delay,
                       config.plant.valve_limit, x0, noise, sp.range_min, sensor.resolution, 2 ** sp.adc_bits - 1,
-                      method, gains, levant_h, levant_substeps, reference, law, q, np.array(_RULE_VALUES), out)
-    if failed >= 0:
-        raise ValueError(f"valve command must be finite (got nan at sample {failed})")
+                      method, gains, levant_h, levant_substeps, reference, law, q, np.array(_RULE_VALUES),
+                         np.inf if abort_error is None else float(abort_error), out)
+    if status == NON_FINITE:
+        raise ValueError(f"valve command must be finite (got nan at sample {k})")
+    if status == ABORTED:
+        raise ErrorLimitExceeded(k * T)
     series = {name: out[:, COLUMNS.index(name)].copy() for name in SERIES}
     if progress is not None:
         progress(1.0)
