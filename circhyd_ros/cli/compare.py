@@ -20,7 +20,7 @@ QUICK_DURATION = 2.0
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    from circhyd_ros.report.comparison import ABORT_ERROR_DEG, GAIN_SETS, LAWS
+    from circhyd_ros.report.comparison import ABORT_ERROR_DEG, ENGINES, GAIN_SETS, LAWS
 
     parser = argparse.ArgumentParser(prog="compare", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -39,6 +39,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--abort-error-deg", type=float, default=ABORT_ERROR_DEG, metavar="DEG",
                         help="stop a run once |theta_d - x1| exceeds this (0: run every run to the end)")
     parser.add_argument("--no-record", action="store_true", help="do not write a recording of each run")
+    parser.add_argument("--engine", choices=ENGINES, default="core",
+                        help="the scalar core or its Numba kernel (the same figures, ~30x less CPU)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     args = parser.parse_args(argv)
     args.laws = [law for item in args.laws for law in item.split(",") if law]
@@ -63,7 +65,7 @@ def main(argv: list[str] | None = None, record=None) -> int:
         from circhyd_ros.ros.series_recording import write_series_recording as record
 
     try:
-        specs = comparison_runs(args.laws, args.gains, args.cases, args.duration)
+        specs = comparison_runs(args.laws, args.gains, args.cases, args.duration, args.engine)
     except ValueError as exc:
         print(f"compare: {exc}", file=sys.stderr)
         return 2

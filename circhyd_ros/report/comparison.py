@@ -77,6 +77,10 @@ def config_file(name: str) -> Path:
     return installed if installed.is_file() else here
 
 
+#: Engines simulate_guarded runs: the scalar core, or its Numba kernel (core.fast).
+ENGINES = ("core", "fast")
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of the comparison."""
@@ -86,6 +90,7 @@ class RunSpec:
     gains: str
     duration: float = 40.0
     params_files: tuple[str, ...] = ()
+    engine: str = "core"            # one of ENGINES
 
     @property
     def payload_kg(self) -> float:
@@ -136,8 +141,9 @@ CSV_COLUMNS = tuple(RunOutcome(RunSpec(1, "pid", "tuned"), "ok").row())
 
 
 def comparison_runs(laws: Iterable[str] = LAWS, gains: Iterable[str] = GAIN_SETS,
-                    cases: Iterable[int] = tuple(CASES), duration: float = 40.0) -> list[RunSpec]:
-    """Every (case, gain set, law) run, Case 1 first, tuned before paper gains."""
+                    cases: Iterable[int] = tuple(CASES), duration: float = 40.0,
+                    engine: str = "core") -> list[RunSpec]:
+    """Every (case, gain set, law) run, Case 1 first, tuned before paper gains, on ``engine``."""
     laws, gains, cases = list(laws), list(gains), list(cases)
     unknown = [law for law in laws if law not in LAWS]
     if unknown:
@@ -150,13 +156,11 @@ def comparison_runs(laws: Iterable[str] = LAWS, gains: Iterable[str] = GAIN_SETS
         raise ValueError(f"unknown case(s) {bad_cases}; choose from {list(CASES)}")
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a positive number of seconds (got {duration!r})")
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; choose from {', '.join(ENGINES)}")
     paper = (str(config_file(PAPER_GAINS_FILE)),)
-    return [RunSpec(case, law, g, float(duration), paper if g == "paper" else ())
+    return [RunSpec(case, law, g, float(duration), paper if g == "paper" else (), engine)
             for case in cases for g in gains for law in laws]
-
-
-#: Engines simulate_guarded runs: the scalar core, or its Numba kernel.
-ENGINES = ("core", "fast")
 
 
 class _Unstable(Exception):
@@ -241,7 +245,8 @@ def run_one(spec: RunSpec, record: Callable | None = None, output_dir: str | Pat
     try:
         config = experiment_from_files(list(spec.params_files), duration=spec.duration, law=spec.law,
                                        payload_kg=spec.payload_kg)
-        result, outcome.status, outcome.note, outcome.stopped_at_s = simulate_guarded(config, abort_error_deg)
+        result, outcome.status, outcome.note, outcome.stopped_at_s = simulate_guarded(config, abort_error_deg,
+                                                                                       spec.engine)
         outcome.metrics = dict(result.metrics)
         outcome.metrics["gains"] = spec.gains
         outcome.series = {k: np.asarray(result.series[k]) for k in FIGURE_SERIES if k in result.series}

@@ -48,3 +48,21 @@ def test_a_scenario_row_is_the_same_on_both_engines():
             assert fast[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
         else:
             assert fast[key] == value, key
+
+
+def test_the_comparison_is_the_same_on_both_engines():
+    from circhyd_ros.report.comparison import comparison_runs, run_comparison
+
+    core, fast = (run_comparison(comparison_runs(["smc", "afsmc"], ["tuned"], [2], 1.0, engine), jobs=1,
+                                 progress=None) for engine in ("core", "fast"))
+    for a, b in zip(core, fast):
+        assert a.status == b.status == "ok"
+        assert b.metrics["max_abs_error_deg"] == pytest.approx(a.metrics["max_abs_error_deg"], rel=1e-9)
+
+
+def test_compare_cli_rejects_an_unknown_engine(capsys):
+    from circhyd_ros.cli.compare import main
+
+    with pytest.raises(SystemExit):
+        main(["--engine", "gpu", "--quick"])
+    assert "invalid choice: 'gpu'" in capsys.readouterr().err
