@@ -37,7 +37,6 @@ setup(
             'compare = circhyd_ros.cli.main:compare_deprecated',
             'report = circhyd_ros.cli.main:report_deprecated',
             'reevaluate = circhyd_ros.cli.main:reevaluate_deprecated',
-            'robustness = circhyd_ros.cli.robustness:main',
         ],
     },
 )

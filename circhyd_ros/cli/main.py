@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "report": "circhyd_ros.cli.report",
     "reevaluate": "circhyd_ros.cli.reevaluate",
     "reindex": "circhyd_ros.cli.reindex",
+    "robustness": "circhyd_ros.cli.robustness",
     "write-defaults": "circhyd_ros.cli.write_defaults",
     "write-layout": "circhyd_ros.cli.write_layout",
 }
