@@ -132,7 +132,7 @@ def test_double_for_int_rejected(ros):
 
 
 def test_cross_field_change_needs_the_atomic_service(ros, controller):
-    low, high = 2.0e-5, 3.0e-5          # both above the default phi_1_max
+    low, high = 3.0e-5, 4.0e-5          # both above the default phi_1_max
     assert low > AfsmcParameters().phi_1_max
     result = ros.set_parameters_atomically(controller, {"afsmc.phi_1_min": low, "afsmc.phi_1_max": high,
                                                         "afsmc.phi_1_initial": low})
