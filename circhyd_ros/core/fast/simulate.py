@@ -2,7 +2,7 @@
 
 Same :class:`~circhyd_ros.core.closed_loop.SimulationResult` (series and metrics); the
 nonlinear plant only (``plant_model="reduced"`` is refused with ValueError).  The first call
-in a fresh cache compiles the kernels (about a minute); later calls load them from
+in a fresh cache compiles the kernels (about 10 s of CPU); later processes load them from
 ``__pycache__`` in well under a second.
 """
 from __future__ import annotations
