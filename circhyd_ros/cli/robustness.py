@@ -9,6 +9,7 @@ OUTPUT/cache/*.json: run the same command again to resume an interrupted campaig
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import shlex
@@ -19,6 +20,7 @@ from pathlib import Path
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.report.cluster import add_scheduler_argument
+    from circhyd_ros.report.comparison import ENGINES
     from circhyd_ros.report.robustness import LAWS
 
     parser = argparse.ArgumentParser(prog="robustness", description=__doc__.splitlines()[0],
@@ -38,6 +40,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="simulated seconds of the drift run on the hardest stride")
     parser.add_argument("--from-cache", action="store_true",
                         help="write the tables from the cached runs only (the others marked 'not run')")
+    parser.add_argument("--engine", choices=ENGINES, default="core",
+                        help="the scalar core or its Numba kernel (the same figures, ~30x less CPU)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     add_scheduler_argument(parser)
     args = parser.parse_args(argv)
@@ -67,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"robustness: {exc}", file=sys.stderr)
         return 2
+    scenarios = [dataclasses.replace(s, engine=args.engine) for s in scenarios]
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     started = time.perf_counter()
     try:

@@ -77,6 +77,10 @@ def config_file(name: str) -> Path:
     return installed if installed.is_file() else here
 
 
+#: Engines simulate_guarded runs: the scalar core, or its Numba kernel (core.fast).
+ENGINES = ("core", "fast")
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of the comparison."""
@@ -86,6 +90,7 @@ class RunSpec:
     gains: str
     duration: float = 40.0
     params_files: tuple[str, ...] = ()
+    engine: str = "core"            # one of ENGINES
 
     @property
     def payload_kg(self) -> float:
@@ -136,8 +141,9 @@ CSV_COLUMNS = tuple(RunOutcome(RunSpec(1, "pid", "tuned"), "ok").row())
 
 
 def comparison_runs(laws: Iterable[str] = LAWS, gains: Iterable[str] = GAIN_SETS,
-                    cases: Iterable[int] = tuple(CASES), duration: float = 40.0) -> list[RunSpec]:
-    """Every (case, gain set, law) run, Case 1 first, tuned before paper gains."""
+                    cases: Iterable[int] = tuple(CASES), duration: float = 40.0,
+                    engine: str = "core") -> list[RunSpec]:
+    """Every (case, gain set, law) run, Case 1 first, tuned before paper gains, on ``engine``."""
     laws, gains, cases = list(laws), list(gains), list(cases)
     unknown = [law for law in laws if law not in LAWS]
     if unknown:
@@ -150,8 +156,10 @@ def comparison_runs(laws: Iterable[str] = LAWS, gains: Iterable[str] = GAIN_SETS
         raise ValueError(f"unknown case(s) {bad_cases}; choose from {list(CASES)}")
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a positive number of seconds (got {duration!r})")
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; choose from {', '.join(ENGINES)}")
     paper = (str(config_file(PAPER_GAINS_FILE)),)
-    return [RunSpec(case, law, g, float(duration), paper if g == "paper" else ())
+    return [RunSpec(case, law, g, float(duration), paper if g == "paper" else (), engine)
             for case in cases for g in gains for law in laws]
 
 
@@ -179,30 +187,49 @@ class _Watchdog:
         return getattr(self._inner, name)
 
 
-def simulate_guarded(config, abort_error_deg: float | None = ABORT_ERROR_DEG):
+def simulate_guarded(config, abort_error_deg: float | None = ABORT_ERROR_DEG, engine: str = "core"):
     """simulate(config), stopped ``ABORT_GRACE_S`` after |theta_d - x1| first exceeds ``abort_error_deg``.
 
     Returns (result, status, note, stopped_at_s): status 'ok', 'unstable' (stopped) or 'diverged'
-    (non-finite error or command).
+    (non-finite error or command).  ``engine`` "fast": the same on
+    :func:`~circhyd_ros.core.fast.simulate.simulate_fast` (nonlinear plant only).
     """
     from ..core.closed_loop import simulate
     from ..core.control.registry import make_controller
 
-    status, note, stopped_at = "ok", "", None
-    if abort_error_deg is None:
-        result = simulate(config)
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
+    if engine == "fast":
+        from ..core.fast.simulate import ErrorLimitExceeded, simulate_fast
+        run = simulate_fast
     else:
+        run = simulate
+
+    def watched(limit_rad: float):
+        """The run, _Unstable once |e| > limit_rad."""
+        if engine == "fast":
+            try:
+                return simulate_fast(config, abort_error=limit_rad)
+            except ErrorLimitExceeded as exc:
+                raise _Unstable(exc.time_s) from None
         T = config.timing.sample_period
         inner = make_controller(config.law, config.controller_params, T, config.plant.valve_limit)
+        return simulate(config, controller=_Watchdog(inner, limit_rad, T))
+
+    status, note, stopped_at = "ok", "", None
+    if abort_error_deg is None:
+        result = run(config)
+    else:
+        T = config.timing.sample_period
         try:
-            result = simulate(config, controller=_Watchdog(inner, math.radians(abort_error_deg), T))
+            result = watched(math.radians(abort_error_deg))
         except _Unstable as exc:
             stopped_at = min(config.duration, math.ceil((exc.time_s + ABORT_GRACE_S) / T) * T)
             status = "unstable"
             note = f"|e| > {abort_error_deg:g} deg at t = {exc.time_s:.2f} s; stopped at {stopped_at:.2f} s"
             if stopped_at < config.duration:
                 config = dataclasses.replace(config, duration=stopped_at)
-            result = simulate(config)
+            result = run(config)
     if status == "ok" and not result.metrics.get("finite", True):
         status, note = "diverged", "non-finite error or command"
     return result, status, note, stopped_at
@@ -218,7 +245,8 @@ def run_one(spec: RunSpec, record: Callable | None = None, output_dir: str | Pat
     try:
         config = experiment_from_files(list(spec.params_files), duration=spec.duration, law=spec.law,
                                        payload_kg=spec.payload_kg)
-        result, outcome.status, outcome.note, outcome.stopped_at_s = simulate_guarded(config, abort_error_deg)
+        result, outcome.status, outcome.note, outcome.stopped_at_s = simulate_guarded(config, abort_error_deg,
+                                                                                       spec.engine)
         outcome.metrics = dict(result.metrics)
         outcome.metrics["gains"] = spec.gains
         outcome.series = {k: np.asarray(result.series[k]) for k in FIGURE_SERIES if k in result.series}
