@@ -10,6 +10,7 @@ OUTPUT/cache/.  The objective and the search space: docs/tuning.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import shlex
@@ -20,6 +21,7 @@ from pathlib import Path
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.cli.run_experiment import _OneLineParser
+    from circhyd_ros.report.comparison import ENGINES
     from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.tuning import SCENARIO_SETS, SEARCH_SPACE
 
@@ -36,6 +38,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds of every run (default: each scenario's own, 40 s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler")
+    parser.add_argument("--engine", choices=ENGINES, default="core",
+                        help="simulation of every run: the scalar core or the compiled one (same figures)")
     parser.add_argument("--storage", default=None, metavar="URL",
                         help="Optuna RDB storage URL (default sqlite:///OUTPUT/study.db), e.g. "
                              "postgresql+psycopg2://USER:PASSWORD@HOST/DB for several machines")
@@ -63,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     names = [] if args.scenarios in SCENARIO_SETS else [n for n in args.scenarios.split(",") if n]
     try:
         scenarios = tuning_scenarios(args.law, args.scenarios if not names else "subset", names, args.duration)
+        scenarios = [dataclasses.replace(s, engine=args.engine) for s in scenarios]
     except ValueError as exc:
         print(f"tune: {exc}", file=sys.stderr)
         return 2

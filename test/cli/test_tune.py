@@ -124,3 +124,15 @@ def test_bad_input_is_one_line(args, message, tmp_path):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
+
+
+def test_the_fast_engine_gives_the_same_study(study_dirs, tmp_path, monkeypatch):
+    import circhyd_ros.core.fast.simulate as fast_core
+    a, _, _ = study_dirs
+    calls = []
+    real = fast_core.simulate_fast
+    monkeypatch.setattr(fast_core, "simulate_fast", lambda *args, **kw: calls.append(1) or real(*args, **kw))
+    assert tune([*ARGS, "--trials", "4", "--engine", "fast", "--output", str(tmp_path)]) == 0
+    assert len(calls) == 4 * 2                 # every run of the 4 trials x 2 scenarios on the compiled core
+    core, fast = _trials(a), _trials(tmp_path)
+    assert [r["value"] for r in fast] == [r["value"] for r in core]
