@@ -21,7 +21,7 @@ QUICK_DURATION = 2.0
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.report.cluster import add_scheduler_argument
-    from circhyd_ros.report.comparison import ABORT_ERROR_DEG, ENGINES, GAIN_SETS, LAWS
+    from circhyd_ros.report.comparison import ABORT_ERROR_DEG, GAIN_SETS, LAWS, add_engine_argument
 
     parser = argparse.ArgumentParser(prog="compare", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -40,8 +40,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--abort-error-deg", type=float, default=ABORT_ERROR_DEG, metavar="DEG",
                         help="stop a run once |theta_d - x1| exceeds this (0: run every run to the end)")
     parser.add_argument("--no-record", action="store_true", help="do not write a recording of each run")
-    parser.add_argument("--engine", choices=ENGINES, default="core",
-                        help="the scalar core or its Numba kernel (the same figures, ~30x less CPU)")
+    add_engine_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     add_scheduler_argument(parser)
     args = parser.parse_args(argv)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.report.cluster import add_scheduler_argument
-    from circhyd_ros.report.comparison import ENGINES
+    from circhyd_ros.report.comparison import add_engine_argument
     from circhyd_ros.report.robustness import LAWS
 
     parser = argparse.ArgumentParser(prog="robustness", description=__doc__.splitlines()[0],
@@ -40,8 +40,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="simulated seconds of the drift run on the hardest stride")
     parser.add_argument("--from-cache", action="store_true",
                         help="write the tables from the cached runs only (the others marked 'not run')")
-    parser.add_argument("--engine", choices=ENGINES, default="core",
-                        help="the scalar core or its Numba kernel (the same figures, ~30x less CPU)")
+    add_engine_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     add_scheduler_argument(parser)
     args = parser.parse_args(argv)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.cli.run_experiment import _OneLineParser
-    from circhyd_ros.report.comparison import ENGINES
+    from circhyd_ros.report.comparison import add_engine_argument
     from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.tuning import SCENARIO_SETS, SEARCH_SPACE
 
@@ -38,8 +38,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds of every run (default: each scenario's own, 40 s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler")
-    parser.add_argument("--engine", choices=ENGINES, default="core",
-                        help="simulation of every run: the scalar core or the compiled one (same figures)")
+    add_engine_argument(parser)
     parser.add_argument("--storage", default=None, metavar="URL",
                         help="Optuna RDB storage URL (default sqlite:///OUTPUT/study.db), e.g. "
                              "postgresql+psycopg2://USER:PASSWORD@HOST/DB for several machines")

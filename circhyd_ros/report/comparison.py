@@ -81,6 +81,12 @@ def config_file(name: str) -> Path:
 ENGINES = ("core", "fast")
 
 
+def add_engine_argument(parser) -> None:
+    """``--engine`` of the campaign tools (compare, robustness, tune): one of :data:`ENGINES`."""
+    parser.add_argument("--engine", choices=ENGINES, default="core",
+                        help="the scalar core or its Numba kernel (the same figures, ~30x less CPU)")
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of the comparison."""
