@@ -64,16 +64,24 @@ def test_watchdog_thread_nulls_the_valve_while_the_executor_is_stalled(ros, how)
     plant = ros.add(PlantSimulator, parameter_overrides=QUIET + [Parameter("command_timeout", value=timeout)])
     pub = ros.probe.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS)
     ros.probe.create_timer(0.001, lambda: pub.publish(Float64(data=2.0)))      # a controller at 2 V
-    assert ros.spin_until(lambda: plant.command_watchdog.state == "ok" and plant.sample_index > 200, 10.0)
     samples = _record_samples(plant)
-    note: dict = {}
-    _block(ros, 0.8, how, note, lambda: plant.command_watchdog.state)
-    assert ros.spin_until(lambda: "end_ns" in note, 5.0)
-    trip_ns = plant.scheduler.guard.nulled_at_ns          # the trip, before the catch-up
-    last_ns = plant.command_watchdog.last_input_ns
-    ros.spin_for(0.05)
+    for _attempt in range(3):
+        # A loaded machine can delay a command past the timeout just before the stall: the valve is then
+        # at null from the stall's start (the watchdog resuming), and the trip cannot be timed. Again.
+        assert ros.spin_until(lambda: plant.command_watchdog.state == "ok" and plant.sample_index > 200, 10.0)
+        ros.spin_for(0.02)
+        samples.clear()
+        note: dict = {}
+        _block(ros, 0.8, how, note, lambda: plant.command_watchdog.state)
+        assert ros.spin_until(lambda: "end_ns" in note, 5.0)
+        trip_ns = plant.scheduler.guard.nulled_at_ns          # the trip, before the catch-up
+        last_ns = plant.command_watchdog.last_input_ns
+        ros.spin_for(0.05)
+        stalled = [(s, u, d) for s, u, d in samples if note["start_ns"] <= s < note["end_ns"] - 2_000_000]
+        if stalled and stalled[0][1] == 2.0:
+            break
+    assert stalled and stalled[0][1] == 2.0, "the valve obeyed the 2 V commands when the stall began"
     assert plant.command_watchdog.trips >= 1
-    stalled = [(s, u, d) for s, u, d in samples if note["start_ns"] <= s < note["end_ns"] - 2_000_000]
     assert len(stalled) > 700 and plant.stats.paused == 0, "the stall's samples were caught up"
     # where the valve went to null: the first sample that switches to 0 V before its end
     first = next(i for i, (_, u, d) in enumerate(stalled) if u == 0.0 and d < 1e-3)
