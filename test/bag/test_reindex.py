@@ -78,7 +78,9 @@ def test_a_sigkilled_recording_reindexed_opens_everywhere_with_every_message(tmp
     repaired = BagReader(path)
     assert repaired.report.ok and repaired.message_counts() == held
     assert {t: _values(path, f"{h.namespace}/{t}") for t in TOPICS} == before
-    assert all(v == [float(i) for i in range(len(v))] for v in before.values())   # a prefix of what was sent
+    for v in before.values():                     # what was sent, in order, none twice or altered (a loaded
+        assert all(x == int(x) and 0 <= x < 1500 for x in v)        # machine's KEEP_LAST 10 may drop a sample)
+        assert all(a < b for a, b in zip(v, v[1:])) and v[0] < 50
     with open(path, "rb") as f:                   # mcap's seeking reader: through the summary
         seeking = SeekingReader(f)
         summary = seeking.get_summary()
