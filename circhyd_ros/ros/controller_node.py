@@ -1,20 +1,20 @@
 """``controller``: the control law (afsmc, asmc, smc, pid) between ``joint_states`` and ``valve_command``.
 
-Each ``joint_states`` estimate (x1, x2, x3) is checked (shape, finiteness, plausibility against
-limits derived from the plant, its stamp against the node's clock and the last one), the
-reference is sampled at t = k * sample_period, k from the stamp, and one
-:func:`~circhyd_ros.core.control.step.control_step` gives the command: ``valve_command``
-(always finite, within ``plant.valve_limit``), then ``reference`` and ``controller/diagnostics``.
-An estimate watchdog nulls the valve when estimates stop; after a fault the law re-engages over
-``resume_ramp_time`` with its long-term state at its last healthy checkpoint
-(:mod:`~circhyd_ros.core.control.recovery`).  ``law`` switches the law live; ``controller/reset``
-resets it.  Every rule, counter and /diagnostics state: docs/faults.md.
+A managed (lifecycle) node, as ros2_control's controllers are: ``configure`` reads the
+parameters, builds the law and creates its topics; inactive, it answers every accepted estimate
+with 0 V (disarmed); ``activate`` arms it (the reference restarts, the resume ramp re-engages);
+``deactivate`` is the disarm (0 V at once); ``autostart`` (default) does configure + activate
+at start-up.  Each accepted estimate (x1, x2, x3: shape, finiteness, plausibility, stamp checks)
+gives one :func:`~circhyd_ros.core.control.step.control_step`; an estimate watchdog nulls the
+valve when estimates stop, after a fault the law re-engages over ``resume_ramp_time`` from its
+last healthy checkpoint (:mod:`~circhyd_ros.core.control.recovery`).  ``law`` switches the law
+live; ``controller/reset`` resets it.  Lifecycle: docs/protocol.md; rules and counters: docs/faults.md.
 """
 from __future__ import annotations
 
 import math
 
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -25,15 +25,16 @@ from ..core.control.recovery import FaultRecovery
 from ..core.control.registry import make_controller
 from ..core.control.step import control_step
 from ..core.differentiators import StateEstimate
-from ..core.params import ReferenceParameters, TimingParameters, ValveLimitParameters
+from ..core.params import ParameterError, ReferenceParameters, TimingParameters, ValveLimitParameters
 from ..core.reference import trajectory_from_params
 from . import cdr
 from . import interfaces as names
-from .health import (ERROR, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
+from .health import (ERROR, WARN, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
                      matched, steady_clock, steady_ns)
+from .lifecycle import refuse_invalid_transitions
 from .node_params import NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
-from .runtime import run_node, use_realtime_priority
+from .runtime import SPIN_SLICE, run_node, spin_for, use_realtime_priority
 
 NODE_NAME = "controller"
 
@@ -41,19 +42,96 @@ NODE_NAME = "controller"
 REJECT_REASONS = ("malformed", "joint_missing", "arrays_mismatched", "non_finite", "implausible",
                   "stamp_implausible", "stamp_repeated", "stamp_backwards", "internal_error")
 #: Other counted events.
-EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands", "resends_answered")
+EVENTS = ("samples_missed", "history_resets", "restarts", "law_non_finite", "null_commands", "resends_answered",
+          "disarmed_commands")
 #: A stuck state (every estimate rejected, or the law's command held at 0 V) this many samples long is an ERROR.
 STUCK_SAMPLES = 100
 #: The law's |command| (V) above which a published 0 V counts as held.
 HELD_COMMAND_V = 1.0e-3
 
 
-class ControllerNode(LogsFinalCounters, Node):
-    """The controller node (see the module docstring); ``**kwargs`` go to Node."""
+class TransitionFailed(RuntimeError):
+    """A lifecycle transition of the node's own start-up (``autostart``) failed."""
+
+
+class ControllerNode(LogsFinalCounters, LifecycleNode):
+    """The controller node (see the module docstring); ``**kwargs`` go to Node.
+
+    The parameters are declared (and validated) at construction, so that ``ros2 param`` works in
+    every state; ``configure`` reads them."""
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **NodeParameters.NODE_OPTIONS, **kwargs)
         self._params = NodeParameters.of_node(self, NODE_PARAMETER_GROUPS[NODE_NAME])
+        refuse_invalid_transitions(self)
+        self.health: NodeHealth | None = None     # configured: the loop's entities exist
+        self.active = False                       # controlling (else 0 V at every estimate)
+        self.finalized = False
+        if self._params.value(ControllerNodeParameters).autostart:
+            for transition, trigger in (("configure", self.trigger_configure), ("activate", self.trigger_activate)):
+                if trigger() != TransitionCallbackReturn.SUCCESS:
+                    self.destroy_node()
+                    raise TransitionFailed(f"{self.get_fully_qualified_name()}: autostart: {transition} failed "
+                                           "(see the line above)")
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Read the parameters, build the law, create the topics, the services and the timers."""
+        try:
+            self._configure()
+        except Exception as exc:
+            self.get_logger().error(f"configure failed: {type(exc).__name__}: {exc}")
+            self._release()
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Arm: the reference restarts at the next estimate; the law's sample-to-sample memory is
+        cleared (phi_hat and integral kept) and, if estimates came while disarmed (the joint was
+        live, uncontrolled), its output ramps in over resume_ramp_time."""
+        if self.updates:
+            self.controller.reset_memory()
+        self._origin_ns = None
+        self._ramp_at_first = self._stamps.last_ns is not None and self._local.resume_ramp_time > 0.0
+        self._last_exchange.clear()
+        self.active = True
+        self.get_logger().info(f"active: controlling with {self.law}")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Disarm: 0 V at once, then at every estimate; the law's state is kept for the next activation."""
+        self._disarm()
+        self.get_logger().info("inactive (disarmed): 0 V on valve_command")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Destroy what configure created (its counters are logged); back to unconfigured."""
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """From any state: 0 V if it was controlling, then everything released (finalized)."""
+        if self.active:
+            self._disarm()
+        self._release()
+        self.finalized = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A transition raised: 0 V, everything released, back to unconfigured."""
+        if self.active:
+            self._disarm()
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _disarm(self) -> None:
+        self.active = False
+        self._ramp_from_ns = None
+        self._last_exchange.clear()
+        self._publish_command(0.0)
+
+    def _configure(self) -> None:
+        self._params.take_changes()             # read whole below
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)
         self._local: ControllerNodeParameters = value(ControllerNodeParameters)
@@ -63,7 +141,8 @@ class ControllerNode(LogsFinalCounters, Node):
         self.law = self._local.law
         self.controller = self._make(self.law)
         self.recovery = FaultRecovery(self.controller)     # the law's healthy checkpoint, restored after a fault
-        self._origin_ns: int | None = None
+        self._origin_ns: int | None = None        # stamp of the first estimate since activation (reference t = 0)
+        self._ramp_at_first = False               # ramp in from the first estimate after activation
         self._ramp_from_ns: int | None = None     # stamp of the first estimate after a watchdog trip
         self._last_command = 0.0
         self._last_exchange = LastExchange()        # the last estimate answered and its command
@@ -76,15 +155,14 @@ class ControllerNode(LogsFinalCounters, Node):
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.watchdog = Watchdog(self._local.estimate_timeout,
                                  self.clock_ns if self._sim_time else steady_ns)
+        qos_options = QoSOverridingOptions.with_default_policies()
+        self._command_pub = self.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS,
+                                                  qos_overriding_options=qos_options)
         self.health = NodeHealth(self, input_name=names.JOINT_STATES, reasons=REJECT_REASONS, events=EVENTS,
                                  warn_events=("history_resets", "restarts", "law_non_finite"),
                                  period=self._local.diagnostics_period, sample_period=self._timing.sample_period,
                                  watchdog=self.watchdog, extra=self._diagnostic_values,
                                  conditions=self._stuck_conditions)
-
-        qos_options = QoSOverridingOptions.with_default_policies()
-        self._command_pub = self.create_publisher(Float64, names.VALVE_COMMAND, names.LOOP_QOS,
-                                                  qos_overriding_options=qos_options)
         self._reference_pub, self.reference_readers = names.MatchedReaders.publisher(
             self, JointState, names.REFERENCE, names.LOOP_QOS, qos_overriding_options=qos_options)
         self._diag_pub, self.diagnostic_readers = names.MatchedReaders.publisher(
@@ -99,7 +177,22 @@ class ControllerNode(LogsFinalCounters, Node):
         self._watchdog_timer.cancel()         # nothing to watch before the first estimate (waiting)
         use_realtime_priority(self, self._local.realtime_priority)
         self.get_logger().info(f"controller ready: law {self.law}, reference {value(ReferenceParameters).kind}, "
-                               f"joint {self._local.joint_name!r}, valve limit {self._valve_limit:g} V")
+                               f"joint {self._local.joint_name!r}, valve limit {self._valve_limit:g} V "
+                               "(inactive: 0 V until activated)")
+
+    def _release(self) -> None:
+        """Destroy the entities configure created, whichever exist (a failed configure: some)."""
+        self.active = False
+        if self.health is not None:
+            self.get_logger().info(self.health.final_line())
+            self.health.destroy()
+            self.health = None
+        for name, destroy in (("_watchdog_timer", self.destroy_timer), ("_reset_srv", self.destroy_service),
+                              ("_sub", self.destroy_subscription), ("_diag_pub", self.destroy_publisher),
+                              ("_reference_pub", self.destroy_publisher), ("_command_pub", self.destroy_publisher)):
+            entity = self.__dict__.pop(name, None)
+            if entity is not None:
+                destroy(entity)
 
     @property
     def dropped(self) -> int:
@@ -116,7 +209,7 @@ class ControllerNode(LogsFinalCounters, Node):
         return self.get_clock().now().nanoseconds
 
     def _diagnostic_values(self) -> dict[str, object]:
-        return {"law": self.law, "commands": self.updates, "subscribers": matched(self._command_pub),
+        return {"lifecycle_state": "active" if self.active else "inactive", "law": self.law, "commands": self.updates, "subscribers": matched(self._command_pub),
                 "published.reference": self.published[names.REFERENCE],
                 "published.diagnostics": self.published[names.CONTROLLER_DIAGNOSTICS],
                 "last_command_v": self._last_command,
@@ -125,8 +218,11 @@ class ControllerNode(LogsFinalCounters, Node):
                 "recovering": self.recovery.recovering, "checkpoint_restores": self.recovery.restores}
 
     def _stuck_conditions(self) -> list[tuple[int, str]]:
-        """A loop that runs but does not control: ERROR on /diagnostics (never OK)."""
+        """A loop that runs but does not control: ERROR on /diagnostics (never OK); disarmed: WARN."""
         out = []
+        if not self.active:
+            out.append((WARN, f"inactive (disarmed): 0 V on {names.VALVE_COMMAND}; activate to control "
+                              f"(ros2 lifecycle set {self.get_fully_qualified_name()} activate)"))
         if self._rejected_run > STUCK_SAMPLES:
             out.append((ERROR, f"stuck: the last {self._rejected_run} {names.JOINT_STATES} all rejected"))
         if self._held_run > STUCK_SAMPLES:
@@ -234,15 +330,21 @@ class ControllerNode(LogsFinalCounters, Node):
         (x1, x2, x3), stamp_ns, verdict, missed = accepted
         resumed = self.watchdog.feed(stamp_ns if self._sim_time else None)
         self._watchdog_timer.reset()          # (re)starts it: it fires only once estimates stop
-        if verdict == "first":
-            self._origin_ns = stamp_ns
-        elif verdict == "restart":
+        if verdict == "restart":
             health.event("restarts", detail=f"{names.JOINT_STATES}: stamps went back in time for more than "
                          f"{self._stamps.max_missed} estimates (source restarted): reference restarts, law reset")
-            self._origin_ns = stamp_ns
+            self._origin_ns = None
             self._ramp_from_ns = None             # a ramp of the old stamps' time line would hold 0 V
             self.controller.reset()
             self.recovery.attach(self.controller)
+        if not self.active:                       # disarmed: every accepted estimate answered with 0 V
+            self._last_exchange.remember(data, self._publish_command(0.0))
+            health.event("disarmed_commands")
+            return
+        if self._origin_ns is None:               # the first estimate since activation (or a restart)
+            self._origin_ns = stamp_ns
+            if self._ramp_at_first:
+                self._ramp_from_ns, self._ramp_at_first = stamp_ns, False
         elif verdict == "jump" or resumed:
             why = (f"estimates resumed after the watchdog tripped ({self.watchdog.trips} trip(s))" if resumed
                    else f"{missed} samples missed (more than max_missed_samples = {self._stamps.max_missed})")
@@ -317,9 +419,17 @@ class ControllerNode(LogsFinalCounters, Node):
         return response
 
 
+def _spin_until_finalized(node: ControllerNode, executor) -> None:
+    """Spin until Ctrl-C, or until a ``shutdown`` transition finalized the node (the process ends)."""
+    context = node.context
+    while context.ok() and not node.finalized:
+        spin_for(executor, SPIN_SLICE)
+
+
 def main(args=None) -> int:
     """Entry point of ``controller``."""
-    return run_node(ControllerNode, args)
+    return run_node(ControllerNode, args, startup_errors={ParameterError: 2, TransitionFailed: 1},
+                    body=_spin_until_finalized)
 
 
 if __name__ == "__main__":

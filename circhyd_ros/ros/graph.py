@@ -3,10 +3,11 @@
 :func:`run_graph` builds plant_sim, angle_filter and controller from parameter
 files, as ``ros2 run ... --params-file`` does (``run_experiment``), or from an
 :class:`~circhyd_ros.core.closed_loop.ExperimentConfig` as parameter overrides (the Python API),
-a recorder node that subscribes to their topics, waits until every topic is
-connected, starts the plant and spins until every sample is recorded.  In lock-step (default)
-the run reproduces :func:`~circhyd_ros.core.closed_loop.simulate` sample for sample; with
-``realtime=True`` the plant ticks on the wall clock.
+a recorder node that subscribes to their topics, arms the controller (``configure``,
+``activate`` through its lifecycle services), waits until every topic is connected, starts the
+plant, spins until every sample is recorded and disarms the controller (``deactivate``).  In
+lock-step (default) the run reproduces :func:`~circhyd_ros.core.closed_loop.simulate` sample for
+sample; with ``realtime=True`` the plant ticks on the wall clock.
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ from . import cdr
 from . import interfaces as names
 from .controller_node import ControllerNode
 from .filter_node import AngleFilter
+from .lifecycle import LifecycleClient
 from .node_params import (DEFAULT_JOINT_NAME, NODES, ControllerNodeParameters, PlantNodeParameters,
                           load_node_groups)
 from .parameters import parameter_overrides
@@ -67,7 +69,8 @@ def node_overrides(config: ExperimentConfig, *, lockstep: bool,
     does): only what the experiment decides on top of them, as ``-p`` would, which are the
     plant's ``lockstep``, the controller's ``law``, ``plant.payload_mass_kg`` and
     ``sensor.seed``. Without: every group of ``config``, node-only parameters at their defaults
-    (the Python API). Under lock-step the filter and the controller use sim time.
+    (the Python API). Under lock-step the filter and the controller use sim time. The controller
+    never autostarts: :func:`run_graph` configures and activates it through its lifecycle services.
     """
     if params_files is not None:
         out = {"plant_sim": [Parameter("lockstep", value=lockstep),
@@ -89,6 +92,7 @@ def node_overrides(config: ExperimentConfig, *, lockstep: bool,
     if lockstep:
         for node in ("angle_filter", "controller"):
             out[node].append(Parameter("use_sim_time", value=True))
+    out["controller"].append(Parameter("autostart", value=False))     # armed by run_graph, once all is built
     return out
 
 
@@ -315,6 +319,8 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         ex = make_executor(executor, context)
         for node in nodes:
             ex.add_node(node)
+        arm = LifecycleClient(recorder, ctrl.get_fully_qualified_name(), ex)   # before the recorder looks for topics
+        arm.require("configure", "activate", timeout=CONNECT_TIMEOUT)
         if record_dir is not None:
             from .recorder_node import graph_topics, run_recorder
             from .series_recording import run_custom_data
@@ -349,6 +355,7 @@ def run_graph(config: ExperimentConfig, *, realtime: bool = False, executor: str
         if bag is not None:
             bag.drain(ex)
             summary = bag.close()
+        arm.require("deactivate", timeout=CONNECT_TIMEOUT)     # disarmed: 0 V (after the recording)
     finally:
         gc.unfreeze()
         if bag is not None and summary is None:

@@ -308,6 +308,13 @@ class NodeHealth:
         self._timer = (node.create_timer(self.period, self.report_due, clock=steady_clock())
                        if self.period > 0.0 else None)
 
+    def destroy(self) -> None:
+        """Destroy the report's publisher and timer (the node lives on: a lifecycle cleanup)."""
+        if self._timer is not None:
+            self.node.destroy_timer(self._timer)
+            self._timer = None
+        self.node.destroy_publisher(self._pub)
+
     # -- counting --------------------------------------------------------------------------
     @property
     def dropped(self) -> int:

@@ -127,13 +127,18 @@ class FilterNodeParameters(ParameterGroup):
 
 @dataclass(frozen=True)
 class ControllerNodeParameters(ParameterGroup):
-    """controller's own parameters (declared without prefix): the law and the watchdog.
+    """controller's own parameters (declared without prefix): the law, the lifecycle start and the watchdog.
 
     Its output clamp is ``plant.valve_limit`` (:class:`ValveLimitParameters`), not a parameter of its own.
     """
 
     law: str = quantity("afsmc", "Control law: " + ", ".join(cls.summary for cls in LAWS.values()),
                         choices=tuple(LAWS))
+    autostart: bool = quantity(
+        True, "Lifecycle: configure and activate at start-up, so that the node controls at once (ros2 run, "
+        "run_experiment); false: it starts unconfigured and publishes nothing until `ros2 lifecycle set "
+        "<node> configure` (then 0 V on valve_command at every estimate, disarmed) and `activate` "
+        "(controlling); docs/protocol.md, Lifecycle", read_only=True)
     joint_name: str = _joint_name()
     estimate_timeout: float = quantity(
         0.005, "Watchdog: with no valid joint_states for this long the controller publishes 0 V on "
