@@ -3,18 +3,22 @@
     ros2 launch circhyd_ros hip.launch.py
     ros2 launch circhyd_ros hip.launch.py namespace:=/left_hip lockstep:=true record:=true \\
         record_path:=runs/left_hip.mcap params_file:=/path/to/my_params.yaml
+    ros2 launch circhyd_ros hip.launch.py autostart:=false      # then: ros2 lifecycle set /controller configure
 
 Arguments: namespace (the hip's topics and nodes move under it), params_file (default: the
 installed config/defaults.yaml; its /**/<node> keys match in any namespace), lockstep (the plant
 publishes /clock and the other nodes run on sim time, use_sim_time), record and record_path (the
 recorder takes every topic of the namespace, plus /clock and /diagnostics; on sim time in
-lock-step). The launch's own lockstep and use_sim_time win over the parameter file's.
+lock-step), autostart (the controller is a lifecycle node: true configures and activates it at
+start-up; false leaves it unconfigured, armed with ``ros2 lifecycle set``; Jazzy's launch_ros
+LifecycleNode has no autostart of its own, so the node's parameter does it). The launch's own
+lockstep, use_sim_time and autostart win over the parameter file's.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode, Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
@@ -27,6 +31,7 @@ def generate_launch_description() -> LaunchDescription:
     lockstep = LaunchConfiguration('lockstep')
     record = LaunchConfiguration('record')
     record_path = LaunchConfiguration('record_path')
+    autostart = LaunchConfiguration('autostart')
     arguments = [
         DeclareLaunchArgument('namespace', default_value='',
                               description='Namespace of the hip (e.g. /left_hip); empty: none'),
@@ -40,14 +45,17 @@ def generate_launch_description() -> LaunchDescription:
                               description='Also start a recorder'),
         DeclareLaunchArgument('record_path', default_value='run.mcap',
                               description='The recording (rosbag2-compatible MCAP) when record:=true'),
+        DeclareLaunchArgument('autostart', default_value='true', choices=['true', 'false'],
+                              description='Configure and activate the (lifecycle) controller at start-up; '
+                                          'false: it waits unconfigured for ros2 lifecycle set'),
     ]
     loop = [
         Node(package=PACKAGE, executable='plant_sim', name='plant_sim', namespace=namespace, output='screen',
              parameters=[params_file, {'lockstep': lockstep}]),
         Node(package=PACKAGE, executable='angle_filter', name='angle_filter', namespace=namespace, output='screen',
              parameters=[params_file, {'use_sim_time': lockstep}]),
-        Node(package=PACKAGE, executable='controller', name='controller', namespace=namespace, output='screen',
-             parameters=[params_file, {'use_sim_time': lockstep}]),
+        LifecycleNode(package=PACKAGE, executable='controller', name='controller', namespace=namespace,
+                      output='screen', parameters=[params_file, {'use_sim_time': lockstep, 'autostart': autostart}]),
     ]
     recorder = Node(
         package=PACKAGE, executable='recorder', name='recorder', namespace=namespace, output='screen',

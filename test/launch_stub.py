@@ -106,6 +106,13 @@ class Node:
         self.remappings, self.arguments = remappings, arguments
 
 
+class LifecycleNode(Node):
+    """launch_ros's LifecycleNode of Jazzy: name and namespace required, no autostart argument."""
+
+    def __init__(self, *, name: Any, namespace: Any, **kwargs):
+        super().__init__(name=name, namespace=namespace, **kwargs)
+
+
 class LaunchDescription:
     def __init__(self, initial_entities: list | None = None):
         self.entities = list(initial_entities or [])
@@ -132,6 +139,7 @@ class ResolvedNode:
     namespace: str
     parameter_files: list[Path] = field(default_factory=list)
     parameters: dict[str, Any] = field(default_factory=dict)   # the dicts, later ones winning
+    lifecycle: bool = False                                      # a LifecycleNode action
 
 
 def resolve(description: LaunchDescription, overrides: dict[str, str], share: dict[str, Path]) -> list[ResolvedNode]:
@@ -155,7 +163,8 @@ def resolve(description: LaunchDescription, overrides: dict[str, str], share: di
         if not isinstance(entity, Node) or (entity.condition is not None and not entity.condition.evaluate(context)):
             continue
         node = ResolvedNode(entity.executable, entity.package, entity.name or entity.executable,
-                            perform(entity.namespace, context) if entity.namespace is not None else "")
+                            perform(entity.namespace, context) if entity.namespace is not None else "",
+                            lifecycle=isinstance(entity, LifecycleNode))
         for group in entity.parameters:
             if isinstance(group, dict):
                 node.parameters.update({perform(k, context): _parameter_value(v, context) for k, v in group.items()})
@@ -172,7 +181,7 @@ _MODULES = {
     "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration, "PathJoinSubstitution": PathJoinSubstitution,
                              "PythonExpression": PythonExpression},
     "launch_ros": {},
-    "launch_ros.actions": {"Node": Node},
+    "launch_ros.actions": {"Node": Node, "LifecycleNode": LifecycleNode},
     "launch_ros.substitutions": {"FindPackageShare": FindPackageShare},
     "launch_ros.parameter_descriptions": {"ParameterValue": ParameterValue},
 }

@@ -27,7 +27,7 @@ LAUNCH_FILE = REPO_ROOT / "launch" / "hip.launch.py"
 #: Share directory of the package as FindPackageShare finds it: the repository's config/ is
 #: installed as share/circhyd_ros/config (test_package_build checks that).
 SHARE = {"circhyd_ros": REPO_ROOT}
-ARGUMENTS = {"namespace", "params_file", "lockstep", "record", "record_path"}
+ARGUMENTS = {"namespace", "params_file", "lockstep", "record", "record_path", "autostart"}
 NODE_CLASSES = {"plant_sim": PlantSimulator, "angle_filter": AngleFilter, "controller": ControllerNode,
                 "recorder": RecorderNode}
 
@@ -62,7 +62,9 @@ def test_defaults_start_the_real_time_loop_without_recorder(description):
     nodes = started(description)
     assert set(nodes) == {"plant_sim", "angle_filter", "controller"}
     assert nodes["plant_sim"].parameters == {"lockstep": False}
-    assert nodes["angle_filter"].parameters == nodes["controller"].parameters == {"use_sim_time": False}
+    assert nodes["angle_filter"].parameters == {"use_sim_time": False}
+    assert nodes["controller"].parameters == {"use_sim_time": False, "autostart": True}
+    assert [n for n, node in nodes.items() if node.lifecycle] == ["controller"]
     for node in nodes.values():
         assert node.namespace == "" and node.parameter_files == [REPO_ROOT / "config" / "defaults.yaml"]
 
@@ -117,3 +119,22 @@ def test_every_started_node_accepts_its_parameters(description, tmp_path, argume
                 ros_node.recorder.close()
             ros_node.destroy_node()
         context.try_shutdown()
+
+
+@pytest.mark.parametrize("autostart", ["true", "false"])
+def test_the_controller_is_a_lifecycle_node_that_autostarts_unless_told(description, autostart):
+    node = started(description, autostart=autostart)["controller"]
+    assert node.lifecycle and node.parameters["autostart"] is (autostart == "true")
+    context = Context()
+    rclpy.init(context=context, args=[])
+    try:
+        controller = _build(node, context)
+        try:
+            assert controller.active is (autostart == "true")              # configured and activated
+            assert (controller.health is None) is (autostart == "false")    # unconfigured: no topics yet
+        finally:
+            controller.destroy_node()
+    finally:
+        context.try_shutdown()
+    with pytest.raises(ValueError, match="autostart"):
+        started(description, autostart="yes")
