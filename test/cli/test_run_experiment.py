@@ -126,8 +126,9 @@ def test_output_holds_a_recording_equal_to_the_run(tmp_path):
 
 def test_ros_engine_gives_each_node_its_own_parameters_from_the_files(tmp_path, capfd):
     """The nodes of --engine ros read the parameter files themselves, as with ros2 run --params-file;
-    the engine only adds what it decides. Here a joint name of the user's (the loop, and the run's
-    own recorder, only connect if all of them got it) and node-only values."""
+    the engine only adds what it decides (and arms the controller itself: autostart false). Here a
+    joint name of the user's (the loop, and the run's own recorder, only connect if all of them
+    got it) and node-only values."""
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -147,7 +148,7 @@ def test_ros_engine_gives_each_node_its_own_parameters_from_the_files(tmp_path, 
     overrides = {node: {p.name: p.value for p in params}
                  for node, params in node_overrides(config, lockstep=True, params_files=[f]).items()}
     assert overrides == {"plant_sim": {"lockstep": True, "plant.payload_mass_kg": 10.0, "sensor.seed": 1},
-                         "angle_filter": {"use_sim_time": True}, "controller": {"law": "smc", "use_sim_time": True}}
+                         "angle_filter": {"use_sim_time": True}, "controller": {"law": "smc", "use_sim_time": True, "autostart": False}}
     context = Context()
     rclpy.init(context=context, args=[])
     try:
