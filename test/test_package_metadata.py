@@ -64,7 +64,7 @@ UPSTREAM_KEYS = {'python3-numpy', 'python3-yaml', 'python3-matplotlib', 'mcap-ro
                  'python3-hypothesis', 'python3-websockets'}
 ROS_PACKAGES = {'rclpy', 'sensor_msgs', 'std_msgs', 'std_srvs', 'rcl_interfaces', 'rosgraph_msgs',
                 'diagnostic_msgs', 'builtin_interfaces', 'ament_index_python', 'launch', 'launch_ros',
-                'ros2launch'}
+                'ros2launch', 'lifecycle_msgs'}
 
 
 def _package_xml():
