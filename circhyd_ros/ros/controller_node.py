@@ -29,8 +29,8 @@ from ..core.params import ParameterError, ReferenceParameters, TimingParameters,
 from ..core.reference import trajectory_from_params
 from . import cdr
 from . import interfaces as names
-from .health import (ERROR, WARN, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
-                     matched, steady_clock, steady_ns)
+from .health import (ERROR, WARN, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog,
+                     accept_joint_state, matched, steady_clock, steady_ns)
 from .lifecycle import refuse_invalid_transitions
 from .node_params import NODE_PARAMETER_GROUPS, ControllerNodeParameters
 from .parameters import NodeParameters
@@ -209,7 +209,8 @@ class ControllerNode(LogsFinalCounters, LifecycleNode):
         return self.get_clock().now().nanoseconds
 
     def _diagnostic_values(self) -> dict[str, object]:
-        return {"lifecycle_state": "active" if self.active else "inactive", "law": self.law, "commands": self.updates, "subscribers": matched(self._command_pub),
+        return {"lifecycle_state": "active" if self.active else "inactive", "law": self.law,
+                "commands": self.updates, "subscribers": matched(self._command_pub),
                 "published.reference": self.published[names.REFERENCE],
                 "published.diagnostics": self.published[names.CONTROLLER_DIAGNOSTICS],
                 "last_command_v": self._last_command,
