@@ -240,7 +240,7 @@ def test_controller_drops_bad_estimates_and_publishes_nothing_for_them(ros):
         ("arrays_mismatched", JointState(name=[JOINT], position=[0.0, 1.0], velocity=[0.0], effort=[0.0])),
         ("non_finite", estimate(1, 0.0, math.nan, 0.0)),
         ("non_finite", estimate(1, 0.0, 0.0, math.inf)),
-        ("stamp_repeated", estimate(0)),
+        ("stamp_repeated", estimate(0, 0.01)),       # another estimate with that stamp (the very bytes are a re-send)
         ("stamp_backwards", estimate(-3)),
     ]
     for _, msg in bad:
