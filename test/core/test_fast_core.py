@@ -53,6 +53,9 @@ def test_every_law_agrees_with_the_scalar_core(law):
     {"sigma_modification": 2.0, "e_modification": 0.0},
     {"boundary_layer": 0.0},
     {"sliding_rate_time_constant": 0.0, "gamma_2": 3.0e-4},
+    {"composite_gain": 1.0e7, "gamma_3": 2.3e-9, "prediction_filter_hz": 20.0},
+    {"composite_gain": 1.0e6, "prediction_normalization": 0.0, "prediction_filter_hz": 80.0,
+     "adaptation_filter_hz": 0.0},
 ], ids=lambda c: ",".join(c))
 def test_every_afsmc_option_agrees(changes):
     _agree(_law("afsmc", **changes))
@@ -60,6 +63,7 @@ def test_every_afsmc_option_agrees(changes):
 
 @pytest.mark.parametrize("law,changes", [
     ("asmc", {"integral_gain": 1.0e5, "desired_compensation": True, "sigma_modification": 1.0}),
+    ("asmc", {"composite_gain": 1.0e6, "desired_compensation": True}),
     ("smc", {"integral_gain": 1.0e5, "boundary_layer": 0.0}),
     ("pid", {"kd": 0.02, "output_limit": 1.0}),
 ])

@@ -82,6 +82,17 @@ class AdaptiveParameters(SlidingModeParameters):
     e_modification: float = quantity(
         1.0e-3, "e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; "
         "0 gives (19) as printed", "s/rad", 0.0, 1.0e3)
+    composite_gain: float = quantity(
+        0.0, "kappa of composite adaptation (Slotine and Li): the prediction error eps = W_f phi_hat - u_f "
+        "of (9), filtered (prediction_filter_hz), enters (19) as -gamma_i kappa W_f,i eps / (1 + nu |W_f|^2), "
+        "so that phi_hat identifies the plant on an exciting trajectory; 0 gives (19) as printed",
+        "rad/(s^2*V)", 0.0, 1.0e12)
+    prediction_normalization: float = quantity(
+        1.0e-6, "nu of the normalisation 1 + nu |W_f|^2 of the composite term (W_f: filtered d3theta, "
+        "dtheta, d2theta of (9))", "s^6/rad^2", 0.0, 1.0e6)
+    prediction_filter_hz: float = quantity(
+        20.0, "Cut-off of the second-order low-pass applied alike to u and to x2, x3 of (9) for the "
+        "composite term (d3theta from the filtered x3 differentiated)", "Hz", 0.1, 1.0e3)
 
     def cross_field_problems(self) -> list[str]:
         out = super().cross_field_problems()
@@ -112,6 +123,8 @@ class SlidingModeController(Controller):
         self._s_rate = 0.0
         self._error_integral = 0.0
         self._adaptation_inputs: list[float] | None = None   # low-passed s, psi_1..3 of (19)
+        self._prediction_inputs: list[float] | None = None   # two low-pass stages each of x2, x3, u
+        self._command_prev = 0.0                             # the clamped u of the previous sample
 
     def reset_memory(self) -> None:
         """Clear the ds/dt backward difference and the low-passes; keep phi_hat (bounded by (21))
@@ -119,6 +132,7 @@ class SlidingModeController(Controller):
         self._s_prev = None
         self._s_rate = 0.0
         self._adaptation_inputs = None
+        self._prediction_inputs = None
 
     def set_params(self, params: SlidingModeParameters) -> None:
         super().set_params(params)
@@ -158,8 +172,11 @@ class SlidingModeController(Controller):
         if self.adaptive:
             delta = p.adaptation_dead_zone
             s_delta = s - delta * saturation(s / delta) if delta > 0.0 else s
-            self._adapt(*self._adaptation_filter(s_delta, psi))
-        return ControlOutput(self._clamp(u), u, e1, s, s_rate, (ph1, ph2, ph3), k, u_eq, u_ap)
+            prediction = self._prediction_term(x2, x3) if p.composite_gain > 0.0 else (0.0, 0.0, 0.0)
+            self._adapt(*self._adaptation_filter(s_delta, psi), prediction)
+        command = self._clamp(u)
+        self._command_prev = command
+        return ControlOutput(command, u, e1, s, s_rate, (ph1, ph2, ph3), k, u_eq, u_ap)
 
     def _sliding_rate(self, s: float) -> float:
         """ds/dt from a backward difference through a first-order low-pass."""
@@ -190,12 +207,45 @@ class SlidingModeController(Controller):
         y = self._adaptation_inputs
         return y[0], (y[1], y[2], y[3])
 
-    def _adapt(self, s: float, regressors: tuple[float, float, float]) -> None:
+    def _prediction_term(self, x2: float, x3: float) -> tuple[float, float, float]:
+        """kappa W_f eps / (1 + nu |W_f|^2) of composite adaptation (Slotine and Li, Applied
+        Nonlinear Control, Sec. 8.8), from the prediction error of (9) on filtered signals.
+
+        (9) reads u = phi_1 dx3/dt + phi_2 x2 + phi_3 x3 + d_t.  H(p) = (lambda / (p + lambda))^2
+        (two backward-Euler first-order stages, ``prediction_filter_hz``) applied to both sides
+        gives u_f = W_f phi + H d_t with W_f = (d/dt H x3, H x2, H x3): the third derivative is
+        the filtered x3 differentiated, never measured.  u is the previous sample's clamped
+        command, the one that acted on the plant up to this sample.
+        """
+        p = self._params
+        y = self._prediction_inputs
+        if y is None:
+            y = self._prediction_inputs = [x2, x2, x3, x3, self._command_prev, self._command_prev, x2, x3]
+            jerk = 0.0
+        else:
+            # each filter sees a signal's mean over the last sample interval: the held u exactly,
+            # x2 and x3 by the trapezoid (their samples alone would lead u by half a sample)
+            x = (0.5 * (x2 + y[6]), 0.5 * (x3 + y[7]), self._command_prev)
+            y[6], y[7] = x2, x3
+            a = self.sample_period / (self.sample_period + 1.0 / (2.0 * math.pi * p.prediction_filter_hz))
+            x3_f_prev = y[3]
+            for i, v in enumerate(x):
+                y[2 * i] += a * (v - y[2 * i])
+                y[2 * i + 1] += a * (y[2 * i] - y[2 * i + 1])
+            jerk = (y[3] - x3_f_prev) / self.sample_period
+        w = (jerk, y[1], y[3])
+        eps = self.phi_hat[0] * w[0] + self.phi_hat[1] * w[1] + self.phi_hat[2] * w[2] - y[5]
+        gain = p.composite_gain * eps / (1.0 + p.prediction_normalization * (w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
+        return gain * w[0], gain * w[1], gain * w[2]
+
+    def _adapt(self, s: float, regressors: tuple[float, float, float],
+               prediction: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Adaptive law (19) under the projection (21), integrated over one sample (Euler).
 
-        With leakage: d phi_hat_i/dt = gamma_i s psi_i - (sigma + nu |s|) (phi_hat_i - phi_i(0)),
-        sigma-modification (sigma = ``sigma_modification``) and e-modification (nu =
-        ``e_modification``); both 0 give (19) as printed.
+        With leakage and the composite term: d phi_hat_i/dt = gamma_i (s psi_i - prediction_i)
+        - (sigma + nu |s|) (phi_hat_i - phi_i(0)), sigma-modification (sigma =
+        ``sigma_modification``), e-modification (nu = ``e_modification``) and ``prediction`` from
+        :meth:`_prediction_term`; all 0 give (19) as printed.
         """
         p = self._params
         T = self.sample_period
@@ -205,7 +255,7 @@ class SlidingModeController(Controller):
         gammas = (p.gamma_1, p.gamma_2, p.gamma_3)
         for i, (lo, hi) in enumerate(bounds):
             value = self.phi_hat[i]
-            rate = gammas[i] * s * regressors[i] - leak * (value - initial[i])
+            rate = gammas[i] * s * regressors[i] - gammas[i] * prediction[i] - leak * (value - initial[i])
             if not math.isfinite(rate):
                 continue                                            # never let a NaN/inf into phi_hat
             if (value >= hi and rate > 0.0) or (value <= lo and rate < 0.0):
