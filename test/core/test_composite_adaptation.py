@@ -1,85 +1,96 @@
 """Composite (prediction-error) adaptation: phi_hat identifies the model (9) on an exciting trajectory.
 
-Deterministic pure-core runs on the reduced model (9) itself, whose phi is exactly the truth
-``generalized_parameters`` (no payload, so d_t = 0; no computation delay, so the held command is
-the one that acted).  The estimate phi_hat_3 starts four times the truth.
+Deterministic pure-core runs (lock-step, 1 ms) on the reduced model (9) itself, whose phi is
+exactly the truth ``generalized_parameters`` of the plant and payload, with the parameters of
+config/identification.yaml.  The nonlinear plant is not (9) with Table 2's phi (see
+docs/robustness.md, "Identification: composite adaptation"); the fast core's agreement with
+this scalar code, option on, is in test_fast_core.py.
 """
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from circhyd_ros.core.closed_loop import ExperimentConfig, default_controller_parameters, simulate
-from circhyd_ros.core.params import ParameterError, PlantParameters, ReferenceParameters, TimingParameters
+from circhyd_ros.core.config_files import load_groups
 from circhyd_ros.core.control.afsmc import AfsmcParameters
+from circhyd_ros.core.control.registry import make_controller, parameter_groups
+from circhyd_ros.core.differentiators import StateEstimate
+from circhyd_ros.core.params import ParameterError, PlantParameters, ReferenceParameters
 from circhyd_ros.core.plant import generalized_parameters
-from circhyd_ros.core.reference import trajectory_from_params
+from circhyd_ros.core.reference import ReferenceSample, trajectory_from_params
 from circhyd_ros.report.robustness import TRAJECTORIES
 
-#: The identification mode measured in docs/robustness.md ("Identification: composite adaptation").
-IDENTIFICATION = {"composite_gain": 1.0e7, "prediction_filter_hz": 20.0, "gamma_3": 2.3e-9,
-                  "phi_3_initial": 2.0e-3}
+IDENTIFICATION_FILE = Path(__file__).resolve().parents[2] / "config" / "identification.yaml"
 
 
-def _run(trajectory: str, **changes) -> tuple[np.ndarray, np.ndarray, float]:
-    """Relative errors (phi_hat - phi) / phi at 20 s, phi_hat_3 at 5 s and 20 s, max |e| over 10-20 s (deg)."""
-    controllers = default_controller_parameters()
-    controllers["afsmc"] = controllers["afsmc"].updated({**IDENTIFICATION, **changes})
+def identification_parameters(**changes) -> AfsmcParameters:
+    """AFSMC's defaults with config/identification.yaml (and ``changes``) applied."""
+    return load_groups([IDENTIFICATION_FILE], "controller", parameter_groups())["afsmc"].updated(changes)
+
+
+def _run(trajectory: str, payload_kg: float, params: AfsmcParameters) -> tuple[np.ndarray, float]:
+    """(phi_hat - phi) / phi at 5 s, 10 s and 20 s (rows), and max |e| over 10-20 s (deg)."""
     reference = ReferenceParameters().updated(TRAJECTORIES[trajectory])
     start = trajectory_from_params(reference).sample(0.0).angle
     config = ExperimentConfig(law="afsmc", duration=20.0, plant_model="reduced",
-                              plant=PlantParameters(initial_angle=start),
-                              timing=TimingParameters(computation_delay=0.0), reference=reference,
-                              controllers=controllers)
+                              plant=PlantParameters(payload_mass_kg=payload_kg, initial_angle=start),
+                              reference=reference, controllers={**default_controller_parameters(), "afsmc": params})
     result = simulate(config)
     g = generalized_parameters(config.plant)
     truth = np.array([g.phi_1, g.phi_2, g.phi_3])
-    phi_hat = np.array([result[f"phi_hat_{i}"] for i in (1, 2, 3)])
+    samples = [5000, 10000, len(result["time"]) - 1]
+    phi_hat = np.array([[result[f"phi_hat_{i}"][k] for i in (1, 2, 3)] for k in samples])
     error = np.abs(result["reference"] - result["angle"])[result["time"] >= 10.0].max()
-    return phi_hat[:, -1] / truth - 1.0, phi_hat[2, [5000, -1]], float(np.degrees(error))
+    return phi_hat / truth - 1.0, float(np.degrees(error))
 
 
-def test_an_exciting_trajectory_identifies_phi_2_and_phi_3():
-    relative, _, error = _run("multisine_2.5hz")
-    assert abs(relative[1]) < 0.05 and abs(relative[2]) < 0.05, relative
-    assert error < 0.05
+@pytest.mark.parametrize("payload_kg", [0.0, 10.0])
+def test_an_exciting_trajectory_brings_each_phi_hat_within_20_percent_by_20_s(payload_kg):
+    relative, error = _run("multisine_2.5hz", payload_kg, identification_parameters())
+    assert np.all(np.abs(relative[-1]) < 0.2), relative
+    assert error < 0.1
 
 
-def test_without_the_composite_term_phi_3_stays_where_it_started():
-    relative, phi_3, _ = _run("multisine_2.5hz", composite_gain=0.0)
-    assert relative[2] > 2.0, relative           # (19) alone: phi_hat_3 needs no truth to make s small
-    assert phi_3[1] == pytest.approx(phi_3[0], rel=0.05)
+def test_without_the_composite_term_phi_hat_3_stays_far_from_the_truth():
+    """(19) alone needs no truth to make s small: with 10 kg phi_hat_3 stays near its start, 7 times too small."""
+    relative, _ = _run("multisine_2.5hz", 10.0, identification_parameters(composite_gain=0.0))
+    assert relative[-1, 2] < -0.5, relative
 
 
-def test_a_single_sine_does_not_identify_phi_3():
-    """The paper's sine excites one frequency: two equations for three parameters.  phi_hat fits
-    the data (the tracking is as good) but phi_hat_3 is left far from the truth."""
-    relative, _, error = _run("paper_sine")
-    assert relative[2] > 0.2, relative
-    assert abs(relative[1]) < 0.05
-    assert error < 0.05
+def test_a_single_sine_does_not_identify_the_three_parameters():
+    """The paper's sine excites one frequency: there u = (phi_2 - w^2 phi_1) dtheta + (phi_3 - d_1 / w^2)
+    d2theta + d_0 fixes two combinations of the five estimates.  With 10 kg phi_hat fits the data and
+    tracks as well as on the multi-sine, but phi_hat_3 stays near its start, far from the truth."""
+    params = identification_parameters()
+    sine, sine_error = _run("paper_sine", 10.0, params)
+    multisine, multisine_error = _run("multisine_2.5hz", 10.0, params)
+    assert abs(multisine[-1, 2]) < 0.2, multisine
+    assert sine[-1, 2] < -0.5, sine
+    assert sine_error <= multisine_error
 
 
-def test_the_composite_gain_needs_no_third_derivative_and_validates():
+def test_the_composite_term_is_off_by_default_and_validated():
     assert AfsmcParameters().composite_gain == 0.0                   # off: (19) as printed
     with pytest.raises(ParameterError, match="composite_gain"):
         AfsmcParameters().updated({"composite_gain": -1.0})
 
 
-def test_the_composite_term_moves_phi_hat_only_when_on_and_reset_memory_clears_its_filters():
-    from circhyd_ros.core.control.registry import make_controller
-    from circhyd_ros.core.differentiators import StateEstimate
-    from circhyd_ros.core.reference import ReferenceSample
-
+def test_the_composite_term_moves_phi_hat_inside_the_dead_zone_and_reset_memory_keeps_it():
     params = AfsmcParameters().updated({"adaptation_dead_zone": 1.0e6, "e_modification": 0.0})
     off = make_controller("afsmc", params)
-    on = make_controller("afsmc", params.updated({"composite_gain": 1.0e7}))
-    reference = ReferenceSample(0.0, 0.0, 0.0, 0.0)
-    for k in range(200):    # a joint accelerating under 1 V: the prediction error is not zero
-        estimate = StateEstimate(0.0, 0.01 * k, 1.0)
+    on = make_controller("afsmc", params.updated({"composite_gain": 1.0e7, "prediction_disturbance_gain": 1.0e-6}))
+    reference = ReferenceSample(0.1, 0.0, 0.0, 0.0)
+    for k in range(300):        # a joint accelerating away: u does not match (9) with phi(0)
+        estimate = StateEstimate(0.5e-3 * k * k * 1.0e-3, 1.0e-3 * k, 1.0)
         off.update(estimate, reference)
         on.update(estimate, reference)
-    assert off.phi_hat == [params.phi_1_initial, params.phi_2_initial, params.phi_3_initial]   # inside the dead zone
-    assert on.phi_hat != off.phi_hat
+    assert off.phi_hat == [params.phi_1_initial, params.phi_2_initial, params.phi_3_initial]   # s in the dead zone
+    assert on.phi_hat != off.phi_hat and on.disturbance_hat != [0.0, 0.0]
+    learnt = (list(on.phi_hat), list(on.disturbance_hat))
     on.reset_memory()
-    assert on._prediction_inputs is None
+    assert (on.phi_hat, on.disturbance_hat) == learnt
+    on.reset()
+    assert on.disturbance_hat == [0.0, 0.0]

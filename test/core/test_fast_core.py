@@ -53,8 +53,8 @@ def test_every_law_agrees_with_the_scalar_core(law):
     {"sigma_modification": 2.0, "e_modification": 0.0},
     {"boundary_layer": 0.0},
     {"sliding_rate_time_constant": 0.0, "gamma_2": 3.0e-4},
-    {"composite_gain": 1.0e7, "gamma_3": 2.3e-9, "prediction_filter_hz": 20.0},
-    {"composite_gain": 1.0e6, "prediction_normalization": 0.0, "prediction_filter_hz": 80.0,
+    {"composite_gain": 2.0e7, "gamma_3": 2.3e-9, "prediction_disturbance_gain": 3.0e-6},
+    {"composite_gain": 1.0e6, "prediction_normalization": 0.0, "prediction_filter_hz": 80.0, "prediction_memory": 0.0,
      "adaptation_filter_hz": 0.0},
 ], ids=lambda c: ",".join(c))
 def test_every_afsmc_option_agrees(changes):

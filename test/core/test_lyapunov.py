@@ -74,8 +74,8 @@ class SecondDerivativeRegressor(Asmc):
 class FlippedAdaptation(Asmc):
     """(19) with the wrong sign."""
 
-    def _adapt(self, s, regressors):
-        super()._adapt(-s, regressors)
+    def _adapt(self, s, regressors, *prediction):
+        super()._adapt(-s, regressors, *prediction)
 
 
 def lyapunov_run(controller_cls, params_cls, plant_params):

@@ -83,16 +83,24 @@ class AdaptiveParameters(SlidingModeParameters):
         1.0e-3, "e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; "
         "0 gives (19) as printed", "s/rad", 0.0, 1.0e3)
     composite_gain: float = quantity(
-        0.0, "kappa of composite adaptation (Slotine and Li): the prediction error eps = W_f phi_hat - u_f "
-        "of (9), filtered (prediction_filter_hz), enters (19) as -gamma_i kappa W_f,i eps / (1 + nu |W_f|^2), "
-        "so that phi_hat identifies the plant on an exciting trajectory; 0 gives (19) as printed",
-        "rad/(s^2*V)", 0.0, 1.0e12)
+        0.0, "kappa of composite adaptation (Slotine and Li): the prediction error of (9) on signals filtered alike "
+        "(prediction_filter_hz) enters (19) as -gamma_i kappa (R phi_hat - Q)_i (instantaneously w_i eps / m), so "
+        "that phi_hat identifies the plant on an exciting trajectory; 0 gives (19) as printed", "rad/(s^2*V)",
+        0.0, 1.0e12)
     prediction_normalization: float = quantity(
         1.0e-6, "nu of the normalisation 1 + nu |W_f|^2 of the composite term (W_f: filtered d3theta, "
         "dtheta, d2theta of (9))", "s^6/rad^2", 0.0, 1.0e6)
     prediction_filter_hz: float = quantity(
-        20.0, "Cut-off of the second-order low-pass applied alike to u and to x2, x3 of (9) for the "
-        "composite term (d3theta from the filtered x3 differentiated)", "Hz", 0.1, 1.0e3)
+        10.0, "Cut-off of the fourth-order low-pass H applied alike to u and x1 for the composite term (its "
+        "regressors are p^3 H x1, p H x1, p^2 H x1)", "Hz", 0.1, 1.0e3)
+    prediction_memory: float = quantity(
+        2.0, "Time constant of the means R of w w^T / m and Q of w u_f / m in the composite term (Kreisselmeier's "
+        "integral cost: the estimate follows the whole recent excitation, not the instant's); 0 gives the "
+        "instantaneous kappa w eps / m", "s", 0.0, 1.0e4)
+    prediction_disturbance_gain: float = quantity(
+        0.0, "Adaptation rate gamma_d of d_hat_0 + d_hat_1 sin(x1), the estimate of d_t of (9) (constant load, "
+        "payload gravity of (7)) inside the composite term's prediction error (not used in (14)); 0 leaves d_t "
+        "out of the prediction", "V*s/rad", 0.0, 1.0)
 
     def cross_field_problems(self) -> list[str]:
         out = super().cross_field_problems()
@@ -114,7 +122,7 @@ class SlidingModeController(Controller):
 
     adaptive: ClassVar[bool] = False
     fuzzy: ClassVar[bool] = False
-    LONG_TERM_STATE = ("phi_hat", "_error_integral")
+    LONG_TERM_STATE = ("phi_hat", "_error_integral", "disturbance_hat")
 
     def reset(self) -> None:
         p = self._params
@@ -123,7 +131,9 @@ class SlidingModeController(Controller):
         self._s_rate = 0.0
         self._error_integral = 0.0
         self._adaptation_inputs: list[float] | None = None   # low-passed s, psi_1..3 of (19)
-        self._prediction_inputs: list[float] | None = None   # two low-pass stages each of x2, x3, u
+        self._prediction_inputs: list[float] | None = None   # the low-pass stages of x1, u, sin(x1)
+        self.disturbance_hat = [0.0, 0.0]                    # d_hat_0, d_hat_1 of the composite term
+        self._prediction_memory: list[float] = []            # R, Q of the composite term
         self._command_prev = 0.0                             # the clamped u of the previous sample
 
     def reset_memory(self) -> None:
@@ -133,6 +143,7 @@ class SlidingModeController(Controller):
         self._s_rate = 0.0
         self._adaptation_inputs = None
         self._prediction_inputs = None
+        self._prediction_memory: list[float] = []
 
     def set_params(self, params: SlidingModeParameters) -> None:
         super().set_params(params)
@@ -172,7 +183,7 @@ class SlidingModeController(Controller):
         if self.adaptive:
             delta = p.adaptation_dead_zone
             s_delta = s - delta * saturation(s / delta) if delta > 0.0 else s
-            prediction = self._prediction_term(x2, x3) if p.composite_gain > 0.0 else (0.0, 0.0, 0.0)
+            prediction = self._prediction_term(x1) if p.composite_gain > 0.0 else (0.0, 0.0, 0.0)
             self._adapt(*self._adaptation_filter(s_delta, psi), prediction)
         command = self._clamp(u)
         self._command_prev = command
@@ -207,36 +218,52 @@ class SlidingModeController(Controller):
         y = self._adaptation_inputs
         return y[0], (y[1], y[2], y[3])
 
-    def _prediction_term(self, x2: float, x3: float) -> tuple[float, float, float]:
-        """kappa W_f eps / (1 + nu |W_f|^2) of composite adaptation (Slotine and Li, Applied
-        Nonlinear Control, Sec. 8.8), from the prediction error of (9) on filtered signals.
+    def _prediction_term(self, x1: float) -> tuple[float, float, float]:
+        """kappa (R phi_hat - Q) of composite adaptation (Slotine and Li, Applied Nonlinear
+        Control, Sec. 8.8) from the prediction error of (9) on filtered signals.
 
-        (9) reads u = phi_1 dx3/dt + phi_2 x2 + phi_3 x3 + d_t.  H(p) = (lambda / (p + lambda))^2
-        (two backward-Euler first-order stages, ``prediction_filter_hz``) applied to both sides
-        gives u_f = W_f phi + H d_t with W_f = (d/dt H x3, H x2, H x3): the third derivative is
-        the filtered x3 differentiated, never measured.  u is the previous sample's clamped
-        command, the one that acted on the plant up to this sample.
+        (9) reads u = phi_1 p^3 x1 + phi_2 p x1 + phi_3 p^2 x1 + d_t (p = d/dt).  H(p) =
+        (lambda / (p + lambda))^4 (``prediction_filter_hz``) on both sides gives u_f = W_f phi +
+        H d_t, W_f = (p^3 H x1, p H x1, p^2 H x1) read off the four stages z1..z4 of H x1 as
+        binomial differences (p H = lambda (z3 - z4), ...): one signal, no derivative taken.
+        d_t is predicted as d_hat_0 + d_hat_1 H sin(x1) (adapted here). With the extended
+        regressor w = (W_f, 1, H sin x1) and m = 1 + nu |W_f|^2, R and Q are the means of
+        w w^T / m and w u_f / m over ``prediction_memory`` (Kreisselmeier's integral cost); a
+        memory of 0 gives R phi_hat - Q = w eps / m, eps = w^T (phi_hat, d_hat) - u_f.  Each
+        filter stage is integrated by the trapezoid, fed with its input's mean over the sample
+        interval: the previous clamped command for u (it was held), the end samples' mean else.
         """
         p = self._params
-        y = self._prediction_inputs
+        y = self._prediction_inputs       # stages of x1, of u, of sin(x1); last x1, last sin(x1)
+        u, sin_x1 = self._command_prev, math.sin(x1)
         if y is None:
-            y = self._prediction_inputs = [x2, x2, x3, x3, self._command_prev, self._command_prev, x2, x3]
-            jerk = 0.0
+            y = self._prediction_inputs = [x1] * 4 + [u] * 4 + [sin_x1] * 4 + [x1, sin_x1]
+            self._prediction_memory = [0.0] * 30                 # R (5 x 5, row-major), then Q
         else:
-            # each filter sees a signal's mean over the last sample interval: the held u exactly,
-            # x2 and x3 by the trapezoid (their samples alone would lead u by half a sample)
-            x = (0.5 * (x2 + y[6]), 0.5 * (x3 + y[7]), self._command_prev)
-            y[6], y[7] = x2, x3
-            a = self.sample_period / (self.sample_period + 1.0 / (2.0 * math.pi * p.prediction_filter_hz))
-            x3_f_prev = y[3]
-            for i, v in enumerate(x):
-                y[2 * i] += a * (v - y[2 * i])
-                y[2 * i + 1] += a * (y[2 * i] - y[2 * i + 1])
-            jerk = (y[3] - x3_f_prev) / self.sample_period
-        w = (jerk, y[1], y[3])
-        eps = self.phi_hat[0] * w[0] + self.phi_hat[1] * w[1] + self.phi_hat[2] * w[2] - y[5]
-        gain = p.composite_gain * eps / (1.0 + p.prediction_normalization * (w[0] ** 2 + w[1] ** 2 + w[2] ** 2))
-        return gain * w[0], gain * w[1], gain * w[2]
+            b = math.pi * p.prediction_filter_hz * self.sample_period    # lambda T / 2
+            for first, mean in ((0, 0.5 * (x1 + y[12])), (4, u), (8, 0.5 * (sin_x1 + y[13]))):
+                for i in range(first, first + 4):
+                    previous = y[i]
+                    y[i] = ((1.0 - b) * previous + 2.0 * b * mean) / (1.0 + b)
+                    mean = 0.5 * (y[i] + previous)
+            y[12], y[13] = x1, sin_x1
+        lam = 2.0 * math.pi * p.prediction_filter_hz
+        w = (lam ** 3 * (y[0] - 3.0 * y[1] + 3.0 * y[2] - y[3]), lam * (y[2] - y[3]),
+             lam ** 2 * (y[1] - 2.0 * y[2] + y[3]), 1.0, y[11])
+        m = 1.0 + p.prediction_normalization * (w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
+        a = self.sample_period / (self.sample_period + p.prediction_memory)
+        memory = self._prediction_memory
+        for i in range(5):
+            for j in range(5):
+                memory[5 * i + j] += a * (w[i] * w[j] / m - memory[5 * i + j])
+            memory[25 + i] += a * (w[i] * y[7] / m - memory[25 + i])
+        estimate = (*self.phi_hat, *self.disturbance_hat)
+        rates = [p.composite_gain * (sum(memory[5 * i + j] * estimate[j] for j in range(5)) - memory[25 + i])
+                 for i in range(5)]
+        if p.prediction_disturbance_gain > 0.0 and math.isfinite(rates[3]) and math.isfinite(rates[4]):
+            for i in (3, 4):
+                self.disturbance_hat[i - 3] -= self.sample_period * p.prediction_disturbance_gain * rates[i]
+        return rates[0], rates[1], rates[2]
 
     def _adapt(self, s: float, regressors: tuple[float, float, float],
                prediction: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:

@@ -32,10 +32,11 @@ SM_FIELDS = ("c1", "c2", "integral_gain", "desired_compensation", "switching_gai
              "gamma_1", "gamma_2", "gamma_3", "phi_1_min", "phi_1_max", "phi_2_min", "phi_2_max", "phi_3_min",
              "phi_3_max", "adaptation_dead_zone", "adaptation_filter_hz", "sigma_modification", "e_modification",
              "sliding_surface_scale", "sliding_rate_scale", "gain_min", "gain_max", "sliding_rate_time_constant",
-             "composite_gain", "prediction_normalization", "prediction_filter_hz")
+             "composite_gain", "prediction_normalization", "prediction_filter_hz", "prediction_memory",
+             "prediction_disturbance_gain")
 (C1, C2, C0, DESIRED, ETA, SIGMA, PHI1_0, PHI2_0, PHI3_0, K_S, ADAPTIVE, FUZZY, G1, G2, G3, PHI1_MIN, PHI1_MAX,
  PHI2_MIN, PHI2_MAX, PHI3_MIN, PHI3_MAX, DEAD_ZONE, FILTER_HZ, SIGMA_MOD, E_MOD, S_SCALE, RATE_SCALE, GAIN_MIN,
- GAIN_MAX, RATE_TAU, KAPPA, PRED_NU, PRED_HZ) = range(len(SM_FIELDS))
+ GAIN_MAX, RATE_TAU, KAPPA, PRED_NU, PRED_HZ, PRED_MEMORY, PRED_GAMMA_D) = range(len(SM_FIELDS))
 PID_FIELDS = ("kp", "ki", "kd", "derivative_time_constant", "output_limit")
 #: Status codes of :func:`run_loop`.
 OK, NON_FINITE, ABORTED = 0, 1, 2
@@ -82,7 +83,10 @@ def run_loop(plant_c, T, substeps, delay, valve_limit, x0, noise, sensor_min, re
     s_prev, s_rate, e_int = 0.0, 0.0, 0.0
     have_prev, have_lp = False, False
     y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0
-    pf = np.zeros(8)    # composite term: 2 low-pass stages each of x2, x3, u; the last x2, x3
+    pf = np.zeros(14)   # composite term: 4 low-pass stages each of x1, u, sin(x1); the last x1, sin(x1)
+    mem = np.zeros(30)  # its R (5 x 5) and Q
+    wv, est, rates = np.zeros(5), np.zeros(5), np.zeros(5)
+    d0, d1 = 0.0, 0.0
     have_pf, u_prev = False, 0.0
     # pid state
     integral, derivative, e_prev = 0.0, 0.0, 0.0
@@ -189,27 +193,49 @@ def run_loop(plant_c, T, substeps, delay, valve_limit, x0, noise, sensor_min, re
                 else:
                     sa, r1, r2, r3 = s_d, psi1, psi2, psi3
                 p1, p2, p3 = 0.0, 0.0, 0.0
-                if q[KAPPA] > 0.0:
+                if q[KAPPA] > 0.0:     # sliding_mode._prediction_term
+                    sin_x1 = math.sin(x1)
                     if not have_pf:
-                        pf[0], pf[1], pf[2], pf[3], pf[4], pf[5], pf[6], pf[7] = x2, x2, x3, x3, u_prev, u_prev, x2, x3
+                        for i in range(4):
+                            pf[i], pf[4 + i], pf[8 + i] = x1, u_prev, sin_x1
+                        pf[12], pf[13] = x1, sin_x1
+                        mem[:] = 0.0
                         have_pf = True
-                        jerk = 0.0
                     else:
-                        v2, v3 = 0.5 * (x2 + pf[6]), 0.5 * (x3 + pf[7])
-                        pf[6], pf[7] = x2, x3
-                        a = T / (T + 1.0 / (2.0 * math.pi * q[PRED_HZ]))
-                        x3_f_prev = pf[3]
-                        pf[0] += a * (v2 - pf[0])
-                        pf[1] += a * (pf[0] - pf[1])
-                        pf[2] += a * (v3 - pf[2])
-                        pf[3] += a * (pf[2] - pf[3])
-                        pf[4] += a * (u_prev - pf[4])
-                        pf[5] += a * (pf[4] - pf[5])
-                        jerk = (pf[3] - x3_f_prev) / T
-                    w1, w2, w3 = jerk, pf[1], pf[3]
-                    eps = ph1 * w1 + ph2 * w2 + ph3 * w3 - pf[5]
-                    g = q[KAPPA] * eps / (1.0 + q[PRED_NU] * (w1 ** 2 + w2 ** 2 + w3 ** 2))
-                    p1, p2, p3 = g * w1, g * w2, g * w3
+                        b = math.pi * q[PRED_HZ] * T
+                        for first in (0, 4, 8):
+                            if first == 0:
+                                mean = 0.5 * (x1 + pf[12])
+                            elif first == 4:
+                                mean = u_prev
+                            else:
+                                mean = 0.5 * (sin_x1 + pf[13])
+                            for i in range(first, first + 4):
+                                previous = pf[i]
+                                pf[i] = ((1.0 - b) * previous + 2.0 * b * mean) / (1.0 + b)
+                                mean = 0.5 * (pf[i] + previous)
+                        pf[12], pf[13] = x1, sin_x1
+                    lam = 2.0 * math.pi * q[PRED_HZ]
+                    wv[0] = lam ** 3 * (pf[0] - 3.0 * pf[1] + 3.0 * pf[2] - pf[3])
+                    wv[1] = lam * (pf[2] - pf[3])
+                    wv[2] = lam ** 2 * (pf[1] - 2.0 * pf[2] + pf[3])
+                    wv[3], wv[4] = 1.0, pf[11]
+                    m = 1.0 + q[PRED_NU] * (wv[0] ** 2 + wv[1] ** 2 + wv[2] ** 2)
+                    am = T / (T + q[PRED_MEMORY])
+                    for i in range(5):
+                        for j in range(5):
+                            mem[5 * i + j] += am * (wv[i] * wv[j] / m - mem[5 * i + j])
+                        mem[25 + i] += am * (wv[i] * pf[7] / m - mem[25 + i])
+                    est[0], est[1], est[2], est[3], est[4] = ph1, ph2, ph3, d0, d1
+                    for i in range(5):
+                        acc = 0.0
+                        for j in range(5):
+                            acc += mem[5 * i + j] * est[j]
+                        rates[i] = q[KAPPA] * (acc - mem[25 + i])
+                    if q[PRED_GAMMA_D] > 0.0 and math.isfinite(rates[3]) and math.isfinite(rates[4]):
+                        d0 -= T * q[PRED_GAMMA_D] * rates[3]
+                        d1 -= T * q[PRED_GAMMA_D] * rates[4]
+                    p1, p2, p3 = rates[0], rates[1], rates[2]
                 leak = q[SIGMA_MOD] + q[E_MOD] * abs(sa)
                 ph1 = _adapt(ph1, q[G1] * sa * r1 - q[G1] * p1 - leak * (ph1 - q[PHI1_0]), q[PHI1_MIN], q[PHI1_MAX], T)
                 ph2 = _adapt(ph2, q[G2] * sa * r2 - q[G2] * p2 - leak * (ph2 - q[PHI2_0]), q[PHI2_MIN], q[PHI2_MAX], T)
