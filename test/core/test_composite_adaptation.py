@@ -94,3 +94,14 @@ def test_the_composite_term_moves_phi_hat_inside_the_dead_zone_and_reset_memory_
     assert (on.phi_hat, on.disturbance_hat) == learnt
     on.reset()
     assert on.disturbance_hat == [0.0, 0.0]
+
+
+def test_switching_the_composite_term_on_at_run_time_restarts_its_filters():
+    params = AfsmcParameters()
+    controller = make_controller("afsmc", params.updated({"composite_gain": 1.0e7}))
+    controller.update(StateEstimate(0.0, 0.0, 0.0), ReferenceSample(0.1, 0.0, 0.0, 0.0))
+    assert controller._prediction_inputs is not None
+    controller.set_params(params.updated({"composite_gain": 1.0e7, "gamma_1": 2.0e-11}))
+    assert controller._prediction_inputs is not None            # other gains: the filters go on
+    controller.set_params(params)
+    assert controller._prediction_inputs is None

@@ -1,5 +1,7 @@
 """What the sliding-mode laws share: surface (11), equivalent control (14), approaching term
-(15)/(23) with the boundary layer (24), and the adaptive law (19) under the projection (21).
+(15)/(23) with the boundary layer (24), and the adaptive law (19) under the projection (21),
+optionally with a composite (prediction-error) term that lets phi_hat identify (9)
+(docs/robustness.md, "Identification: composite adaptation").
 
 Where the paper writes the second derivative of theta_d in (14), (16), (19), (25), the third is
 used: the regressor of phi_1 is c1 e2 + c2 e3 + d^3 theta_d / dt^3 (from (12)).
@@ -146,7 +148,11 @@ class SlidingModeController(Controller):
         self._prediction_memory: list[float] = []
 
     def set_params(self, params: SlidingModeParameters) -> None:
+        old = self._params
         super().set_params(params)
+        if getattr(old, "prediction_filter_hz", None) != getattr(params, "prediction_filter_hz", None) or \
+                (getattr(old, "composite_gain", 0.0) > 0.0) != (getattr(params, "composite_gain", 0.0) > 0.0):
+            self._prediction_inputs = None      # the prediction's filters and means restart (d_hat kept)
         if not self.adaptive:
             self.phi_hat = [params.phi_1_initial, params.phi_2_initial, params.phi_3_initial]
         else:  # keep the estimates, inside the (possibly new) projection bounds
