@@ -139,13 +139,13 @@ class SlidingModeController(Controller):
         self._command_prev = 0.0                             # the clamped u of the previous sample
 
     def reset_memory(self) -> None:
-        """Clear the ds/dt backward difference and the low-passes; keep phi_hat (bounded by (21))
-        and the integral of e1."""
+        """Clear the ds/dt backward difference and the low-passes (the composite term's means too);
+        keep phi_hat (bounded by (21)), d_hat and the integral of e1."""
         self._s_prev = None
         self._s_rate = 0.0
         self._adaptation_inputs = None
         self._prediction_inputs = None
-        self._prediction_memory: list[float] = []
+        self._prediction_memory = []
 
     def set_params(self, params: SlidingModeParameters) -> None:
         old = self._params
