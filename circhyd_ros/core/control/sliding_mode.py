@@ -1,5 +1,7 @@
 """What the sliding-mode laws share: surface (11), equivalent control (14), approaching term
-(15)/(23) with the boundary layer (24), and the adaptive law (19) under the projection (21).
+(15)/(23) with the boundary layer (24), and the adaptive law (19) under the projection (21),
+optionally with a composite (prediction-error) term that lets phi_hat identify (9)
+(docs/robustness.md, "Identification: composite adaptation").
 
 Where the paper writes the second derivative of theta_d in (14), (16), (19), (25), the third is
 used: the regressor of phi_1 is c1 e2 + c2 e3 + d^3 theta_d / dt^3 (from (12)).
@@ -82,6 +84,25 @@ class AdaptiveParameters(SlidingModeParameters):
     e_modification: float = quantity(
         1.0e-3, "e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; "
         "0 gives (19) as printed", "s/rad", 0.0, 1.0e3)
+    composite_gain: float = quantity(
+        0.0, "kappa of composite adaptation (Slotine and Li): the prediction error of (9) on signals filtered alike "
+        "(prediction_filter_hz) enters (19) as -gamma_i kappa (R phi_hat - Q)_i (instantaneously w_i eps / m), so "
+        "that phi_hat identifies the plant on an exciting trajectory; 0 gives (19) as printed", "rad/(s^2*V)",
+        0.0, 1.0e12)
+    prediction_normalization: float = quantity(
+        1.0e-6, "nu of the normalisation 1 + nu |W_f|^2 of the composite term (W_f: filtered d3theta, "
+        "dtheta, d2theta of (9))", "s^6/rad^2", 0.0, 1.0e6)
+    prediction_filter_hz: float = quantity(
+        10.0, "Cut-off of the fourth-order low-pass H applied alike to u and x1 for the composite term (its "
+        "regressors are p^3 H x1, p H x1, p^2 H x1)", "Hz", 0.1, 1.0e3)
+    prediction_memory: float = quantity(
+        2.0, "Time constant of the means R of w w^T / m and Q of w u_f / m in the composite term (Kreisselmeier's "
+        "integral cost: the estimate follows the whole recent excitation, not the instant's); 0 gives the "
+        "instantaneous kappa w eps / m", "s", 0.0, 1.0e4)
+    prediction_disturbance_gain: float = quantity(
+        0.0, "Adaptation rate gamma_d of d_hat_0 + d_hat_1 sin(x1), the estimate of d_t of (9) (constant load, "
+        "payload gravity of (7)) inside the composite term's prediction error (not used in (14)); 0 leaves d_t "
+        "out of the prediction", "V*s/rad", 0.0, 1.0)
 
     def cross_field_problems(self) -> list[str]:
         out = super().cross_field_problems()
@@ -103,7 +124,7 @@ class SlidingModeController(Controller):
 
     adaptive: ClassVar[bool] = False
     fuzzy: ClassVar[bool] = False
-    LONG_TERM_STATE = ("phi_hat", "_error_integral")
+    LONG_TERM_STATE = ("phi_hat", "_error_integral", "disturbance_hat")
 
     def reset(self) -> None:
         p = self._params
@@ -112,16 +133,26 @@ class SlidingModeController(Controller):
         self._s_rate = 0.0
         self._error_integral = 0.0
         self._adaptation_inputs: list[float] | None = None   # low-passed s, psi_1..3 of (19)
+        self._prediction_inputs: list[float] | None = None   # the low-pass stages of x1, u, sin(x1)
+        self.disturbance_hat = [0.0, 0.0]                    # d_hat_0, d_hat_1 of the composite term
+        self._prediction_memory: list[float] = []            # R, Q of the composite term
+        self._command_prev = 0.0                             # the clamped u of the previous sample
 
     def reset_memory(self) -> None:
-        """Clear the ds/dt backward difference and the low-passes; keep phi_hat (bounded by (21))
-        and the integral of e1."""
+        """Clear the ds/dt backward difference and the low-passes (the composite term's means too);
+        keep phi_hat (bounded by (21)), d_hat and the integral of e1."""
         self._s_prev = None
         self._s_rate = 0.0
         self._adaptation_inputs = None
+        self._prediction_inputs = None
+        self._prediction_memory = []
 
     def set_params(self, params: SlidingModeParameters) -> None:
+        old = self._params
         super().set_params(params)
+        if getattr(old, "prediction_filter_hz", None) != getattr(params, "prediction_filter_hz", None) or \
+                (getattr(old, "composite_gain", 0.0) > 0.0) != (getattr(params, "composite_gain", 0.0) > 0.0):
+            self._prediction_inputs = None      # the prediction's filters and means restart (d_hat kept)
         if not self.adaptive:
             self.phi_hat = [params.phi_1_initial, params.phi_2_initial, params.phi_3_initial]
         else:  # keep the estimates, inside the (possibly new) projection bounds
@@ -158,8 +189,11 @@ class SlidingModeController(Controller):
         if self.adaptive:
             delta = p.adaptation_dead_zone
             s_delta = s - delta * saturation(s / delta) if delta > 0.0 else s
-            self._adapt(*self._adaptation_filter(s_delta, psi))
-        return ControlOutput(self._clamp(u), u, e1, s, s_rate, (ph1, ph2, ph3), k, u_eq, u_ap)
+            prediction = self._prediction_term(x1) if p.composite_gain > 0.0 else (0.0, 0.0, 0.0)
+            self._adapt(*self._adaptation_filter(s_delta, psi), prediction)
+        command = self._clamp(u)
+        self._command_prev = command
+        return ControlOutput(command, u, e1, s, s_rate, (ph1, ph2, ph3), k, u_eq, u_ap)
 
     def _sliding_rate(self, s: float) -> float:
         """ds/dt from a backward difference through a first-order low-pass."""
@@ -190,12 +224,61 @@ class SlidingModeController(Controller):
         y = self._adaptation_inputs
         return y[0], (y[1], y[2], y[3])
 
-    def _adapt(self, s: float, regressors: tuple[float, float, float]) -> None:
+    def _prediction_term(self, x1: float) -> tuple[float, float, float]:
+        """kappa (R phi_hat - Q) of composite adaptation (Slotine and Li, Applied Nonlinear
+        Control, Sec. 8.8) from the prediction error of (9) on filtered signals.
+
+        (9) reads u = phi_1 p^3 x1 + phi_2 p x1 + phi_3 p^2 x1 + d_t (p = d/dt).  H(p) =
+        (lambda / (p + lambda))^4 (``prediction_filter_hz``) on both sides gives u_f = W_f phi +
+        H d_t, W_f = (p^3 H x1, p H x1, p^2 H x1) read off the four stages z1..z4 of H x1 as
+        binomial differences (p H = lambda (z3 - z4), ...): one signal, no derivative taken.
+        d_t is predicted as d_hat_0 + d_hat_1 H sin(x1) (adapted here). With the extended
+        regressor w = (W_f, 1, H sin x1) and m = 1 + nu |W_f|^2, R and Q are the means of
+        w w^T / m and w u_f / m over ``prediction_memory`` (Kreisselmeier's integral cost); a
+        memory of 0 gives R phi_hat - Q = w eps / m, eps = w^T (phi_hat, d_hat) - u_f.  Each
+        filter stage is integrated by the trapezoid, fed with its input's mean over the sample
+        interval: the previous clamped command for u (it was held), the end samples' mean else.
+        """
+        p = self._params
+        y = self._prediction_inputs       # stages of x1, of u, of sin(x1); last x1, last sin(x1)
+        u, sin_x1 = self._command_prev, math.sin(x1)
+        if y is None:
+            y = self._prediction_inputs = [x1] * 4 + [u] * 4 + [sin_x1] * 4 + [x1, sin_x1]
+            self._prediction_memory = [0.0] * 30                 # R (5 x 5, row-major), then Q
+        else:
+            b = math.pi * p.prediction_filter_hz * self.sample_period    # lambda T / 2
+            for first, mean in ((0, 0.5 * (x1 + y[12])), (4, u), (8, 0.5 * (sin_x1 + y[13]))):
+                for i in range(first, first + 4):
+                    previous = y[i]
+                    y[i] = ((1.0 - b) * previous + 2.0 * b * mean) / (1.0 + b)
+                    mean = 0.5 * (y[i] + previous)
+            y[12], y[13] = x1, sin_x1
+        lam = 2.0 * math.pi * p.prediction_filter_hz
+        w = (lam ** 3 * (y[0] - 3.0 * y[1] + 3.0 * y[2] - y[3]), lam * (y[2] - y[3]),
+             lam ** 2 * (y[1] - 2.0 * y[2] + y[3]), 1.0, y[11])
+        m = 1.0 + p.prediction_normalization * (w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
+        a = self.sample_period / (self.sample_period + p.prediction_memory)
+        memory = self._prediction_memory
+        for i in range(5):
+            for j in range(5):
+                memory[5 * i + j] += a * (w[i] * w[j] / m - memory[5 * i + j])
+            memory[25 + i] += a * (w[i] * y[7] / m - memory[25 + i])
+        estimate = (*self.phi_hat, *self.disturbance_hat)
+        rates = [p.composite_gain * (sum(memory[5 * i + j] * estimate[j] for j in range(5)) - memory[25 + i])
+                 for i in range(5)]
+        if p.prediction_disturbance_gain > 0.0 and math.isfinite(rates[3]) and math.isfinite(rates[4]):
+            for i in (3, 4):
+                self.disturbance_hat[i - 3] -= self.sample_period * p.prediction_disturbance_gain * rates[i]
+        return rates[0], rates[1], rates[2]
+
+    def _adapt(self, s: float, regressors: tuple[float, float, float],
+               prediction: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Adaptive law (19) under the projection (21), integrated over one sample (Euler).
 
-        With leakage: d phi_hat_i/dt = gamma_i s psi_i - (sigma + nu |s|) (phi_hat_i - phi_i(0)),
-        sigma-modification (sigma = ``sigma_modification``) and e-modification (nu =
-        ``e_modification``); both 0 give (19) as printed.
+        With leakage and the composite term: d phi_hat_i/dt = gamma_i (s psi_i - prediction_i)
+        - (sigma + nu |s|) (phi_hat_i - phi_i(0)), sigma-modification (sigma =
+        ``sigma_modification``), e-modification (nu = ``e_modification``) and ``prediction`` from
+        :meth:`_prediction_term`; all 0 give (19) as printed.
         """
         p = self._params
         T = self.sample_period
@@ -205,7 +288,7 @@ class SlidingModeController(Controller):
         gammas = (p.gamma_1, p.gamma_2, p.gamma_3)
         for i, (lo, hi) in enumerate(bounds):
             value = self.phi_hat[i]
-            rate = gammas[i] * s * regressors[i] - leak * (value - initial[i])
+            rate = gammas[i] * s * regressors[i] - gammas[i] * prediction[i] - leak * (value - initial[i])
             if not math.isfinite(rate):
                 continue                                            # never let a NaN/inf into phi_hat
             if (value >= hi and rate > 0.0) or (value <= lo and rate < 0.0):
