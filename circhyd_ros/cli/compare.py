@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from circhyd_ros.cli.main import command_parser
+
 QUICK_DURATION = 2.0
 
 
@@ -23,8 +25,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.comparison import ABORT_ERROR_DEG, GAIN_SETS, LAWS, add_engine_argument
 
-    parser = argparse.ArgumentParser(prog="compare", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = command_parser(__name__, __doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--duration", type=float, default=None,
                         help=f"simulated seconds per run (default 40, {QUICK_DURATION:g} with --quick)")
     parser.add_argument("--output", type=Path, default=Path("comparison"), metavar="DIR",

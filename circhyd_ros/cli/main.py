@@ -10,9 +10,10 @@ own a place on a user's PATH.
 """
 from __future__ import annotations
 
+import argparse
 import importlib
 import sys
-from typing import Callable, Sequence
+from typing import Any, Callable, NoReturn, Sequence
 
 PROG = "circhyd"
 DESCRIPTION = "The circhyd_ros tools: experiments, comparisons, reports, re-evaluation, generated files."
@@ -31,6 +32,31 @@ COMMANDS: dict[str, str] = {
 #: Former console script -> its subcommand (kept for one release).
 DEPRECATED: dict[str, str] = {"run_experiment": "run", "compare": "compare", "report": "report",
                               "reevaluate": "reevaluate"}
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (exit 2), without the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def command_prog(module: str) -> str:
+    """``circhyd COMMAND`` for the module (``__name__``) that :data:`COMMANDS` maps COMMAND to
+    (``python -m`` runs it as ``__main__``: its spec names it)."""
+    if module == "__main__":
+        spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+        module = spec.name if spec is not None else module
+    for command, name in COMMANDS.items():
+        if name == module:
+            return f"{PROG} {command}"
+    raise KeyError(f"{module} is no {PROG} command")
+
+
+def command_parser(module: str, description: str, **kwargs: Any) -> OneLineParser:
+    """The argument parser of the command implemented by ``module`` (its ``__name__``): named
+    ``circhyd COMMAND`` in usage, help and errors, one-line errors, ``description`` its first line."""
+    return OneLineParser(prog=command_prog(module), description=description.strip().splitlines()[0], **kwargs)
 
 
 def _command_main(command: str) -> Callable[[Sequence[str] | None], int]:

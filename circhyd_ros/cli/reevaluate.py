@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from mcap_ros2._dynamic import serialize_dynamic
 
+from circhyd_ros.cli.main import command_parser
 from circhyd_ros.bag import qos as qos_yaml
 from circhyd_ros.bag.decode import UndecodableChannel, message_decoder
 from circhyd_ros.bag.reader import BagDamagedError, BagReader, BagReadError
@@ -256,8 +257,7 @@ def write_recording(result: Reevaluation, reader: BagReader, path: Path, *, comp
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="reevaluate", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = command_parser(__name__, __doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("recording", type=Path, metavar="RUN.mcap", help="a recording (run_experiment --output)")
     parser.add_argument("--params-file", action="append", default=[], metavar="YAML",
                         help="ROS parameter file with the new values (repeatable, later files win)")

@@ -15,15 +15,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from circhyd_ros.cli.main import command_parser, command_prog
 from circhyd_ros.bag.reader import BagReadError
 from circhyd_ros.bag.reindex import BACKUP_SUFFIX, reindex
 from circhyd_ros.bag.writer import BagError
 
-PROG = "circhyd reindex"
+PROG = command_prog(__name__)
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = command_parser(__name__, __doc__)
     parser.add_argument("recording", type=Path, metavar="RUN.mcap",
                         help="the recording (or a bag directory holding one .mcap file)")
     parser.add_argument("--output", type=Path, default=None, metavar="FILE.mcap",

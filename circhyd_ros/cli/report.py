@@ -20,10 +20,11 @@ import math
 import sys
 from pathlib import Path
 
+from circhyd_ros.cli.main import command_parser
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="report", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = command_parser(__name__, __doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("recordings", nargs="+", type=Path, metavar="RUN.mcap",
                         help="MCAP recordings (or rosbag2 bag directories)")
     parser.add_argument("--output", type=Path, default=Path("report"), metavar="DIR", help="output directory")

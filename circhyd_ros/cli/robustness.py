@@ -17,14 +17,15 @@ import sys
 import time
 from pathlib import Path
 
+from circhyd_ros.cli.main import command_parser
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.comparison import add_engine_argument
     from circhyd_ros.report.robustness import LAWS
 
-    parser = argparse.ArgumentParser(prog="robustness", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = command_parser(__name__, __doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--output", type=Path, default=Path("robustness"), metavar="DIR",
                         help="directory for the table, the heat map and the cache")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")

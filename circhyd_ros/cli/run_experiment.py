@@ -1,6 +1,6 @@
 """Run one closed-loop experiment of the circular hydraulic actuator; print and save its metrics.
 
-    run_experiment --controller afsmc --payload-kg 10 --duration 40 --output runs/case2
+    circhyd run --controller afsmc --payload-kg 10 --duration 40 --output runs/case2
 
 ``--engine core`` runs the pure-core simulation (``--engine fast``: the same on the Numba kernel of
 circhyd_ros.core.fast, nonlinear plant only); ``--engine ros`` runs the plant, filter and
@@ -18,8 +18,8 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import NoReturn
 
+from circhyd_ros.cli.main import command_parser, command_prog
 from circhyd_ros.core.closed_loop import SimulationResult, simulate
 from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.core.metrics import METRIC_ROWS
@@ -30,18 +30,11 @@ from circhyd_ros.topics import normalize_namespace
 #: Longest run, in simulated seconds. The run holds its time series in memory, about 1.3 MB per
 #: simulated second (an hour: about 5 GB).
 MAX_DURATION = 3600.0
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line (exit 2), without the usage block."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+PROG = command_prog(__name__)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = _OneLineParser(prog="run_experiment", description=__doc__.splitlines()[0],
-                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = command_parser(__name__, __doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--controller", choices=sorted(LAWS), default=None,
                         help="control law (default: the params file's, else afsmc)")
     parser.add_argument("--payload-kg", type=float, default=None, help="payload mass (Case 2: 10)")
@@ -147,17 +140,17 @@ def main(argv: list[str] | None = None) -> int:
         config = experiment_from_files(paths, duration=args.duration, law=args.controller, payload_kg=args.payload_kg,
                                        seed=args.seed, plant_model=args.plant_model)
     except (ParameterError, ValueError) as exc:
-        print(f"run_experiment: {exc}", file=sys.stderr)
+        print(f"{PROG}: {exc}", file=sys.stderr)
         return 2
     if config.samples < 1:
-        print(f"run_experiment: --duration {args.duration:g} s is shorter than one sample "
+        print(f"{PROG}: --duration {args.duration:g} s is shorter than one sample "
               f"({config.timing.sample_period:g} s)", file=sys.stderr)
         return 2
     if args.output is not None:
         try:
             args.output.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            print(f"run_experiment: cannot write to {args.output}: {exc}", file=sys.stderr)
+            print(f"{PROG}: cannot write to {args.output}: {exc}", file=sys.stderr)
             return 1
     label = f"{config.law} {args.engine}"
     progress = Progress(label, enabled=not args.quiet)
@@ -180,16 +173,16 @@ def main(argv: list[str] | None = None) -> int:
             result = run_graph(config, realtime=args.realtime, progress=progress, record_dir=args.output,
                                compression=args.compression, params_files=paths, namespace=args.namespace)
     except KeyboardInterrupt:
-        print("run_experiment: interrupted", file=sys.stderr)
+        print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except MemoryError:
-        print(f"run_experiment: out of memory for a {config.duration:g} s run", file=sys.stderr)
+        print(f"{PROG}: out of memory for a {config.duration:g} s run", file=sys.stderr)
         return 1
     except BagError as exc:
-        print(f"run_experiment: recording failed: {exc}", file=sys.stderr)
+        print(f"{PROG}: recording failed: {exc}", file=sys.stderr)
         return 1
     except ParameterError as exc:         # node parameters the graph cannot honour (joint names)
-        print(f"run_experiment: {exc}", file=sys.stderr)
+        print(f"{PROG}: {exc}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - started
     result.metrics["engine"] = args.engine + (" realtime" if args.realtime else "")
@@ -210,10 +203,10 @@ def main(argv: list[str] | None = None) -> int:
                 for path in figures.values():
                     print(f"wrote {path}")
         except OSError as exc:
-            print(f"run_experiment: cannot write to {args.output}: {exc}", file=sys.stderr)
+            print(f"{PROG}: cannot write to {args.output}: {exc}", file=sys.stderr)
             return 1
     if not result.metrics["finite"]:
-        print("run_experiment: the run diverged (non-finite values)", file=sys.stderr)
+        print(f"{PROG}: the run diverged (non-finite values)", file=sys.stderr)
         return 1
     return 0
 

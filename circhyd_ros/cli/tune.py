@@ -18,15 +18,15 @@ import sys
 import time
 from pathlib import Path
 
+from circhyd_ros.cli.main import command_parser
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    from circhyd_ros.cli.run_experiment import _OneLineParser
     from circhyd_ros.report.comparison import add_engine_argument
     from circhyd_ros.report.cluster import add_scheduler_argument
     from circhyd_ros.report.tuning import SCENARIO_SETS, SEARCH_SPACE
 
-    parser = _OneLineParser(prog="circhyd tune", description=__doc__.splitlines()[0],
-                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = command_parser(__name__, __doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--law", choices=list(SEARCH_SPACE), default="afsmc", help="control law to tune")
     parser.add_argument("--trials", type=int, default=50,
                         help="complete trials the study should hold (a re-run adds only the missing ones)")

@@ -6,13 +6,13 @@ Tests check that the committed files equal what this writes.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from circhyd_ros.cli.main import command_parser
 from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.core.params import ParameterGroup, ParameterSpec, range_text
 from circhyd_ros.ros.node_params import NODE_PARAMETER_GROUPS
@@ -133,8 +133,7 @@ def parameters_document() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m circhyd_ros.cli.write_defaults",
-                                     description=__doc__.split("\n", 1)[0])
+    parser = command_parser(__name__, __doc__)
     parser.add_argument("output", type=Path, help="the YAML file to write (config/defaults.yaml)")
     parser.add_argument("docs", type=Path, nargs="?", help="also write the parameter reference (docs/parameters.md)")
     args = parser.parse_args(argv)          # --help prints this; an option is never taken for a path

@@ -9,10 +9,11 @@ messages unchanged. A test checks that the committed file equals what this write
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
+
+from .main import command_parser
 
 from ..topics import (CONTROLLER_DIAGNOSTICS, DIAGNOSTIC_FIELDS, JOINT_STATES, MEASURED_JOINT_STATES, REFERENCE,
                       VALVE_COMMAND)
@@ -57,7 +58,7 @@ def foxglove_layout(namespace: str = "") -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="circhyd write-layout", description=__doc__.split("\n", 1)[0])
+    parser = command_parser(__name__, __doc__)
     parser.add_argument("output", type=Path, help="the JSON file to write (config/foxglove_layout.json)")
     parser.add_argument("--namespace", default="", help="namespace of the hip's topics (e.g. /left_hip)")
     args = parser.parse_args(argv)

@@ -33,4 +33,4 @@ def test_invalid_namespace_is_one_line_and_exit_2(bad, capsys):
         main(["--engine", "ros", "--namespace", bad])
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith("run_experiment: --namespace: invalid namespace")
+    assert err.startswith("circhyd run: --namespace: invalid namespace")

@@ -74,6 +74,20 @@ def test_former_names_print_one_deprecation_line_and_run_the_subcommand(old):
     assert current.stderr == ""
 
 
+@pytest.mark.parametrize("command", list(circhyd.COMMANDS))
+def test_each_command_is_named_circhyd_command_in_help_and_errors(command, capsys):
+    """``circhyd run --help`` says ``usage: circhyd run``, and a bad option is one line naming it."""
+    with pytest.raises(SystemExit) as help_exit:
+        circhyd.main([command, "--help"])
+    assert help_exit.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: circhyd {command} ")
+    with pytest.raises(SystemExit) as error_exit:
+        circhyd.main([command, "--no-such-option"])
+    err = capsys.readouterr().err
+    assert error_exit.value.code == 2
+    assert err.count("\n") == 1 and err.startswith(f"circhyd {command}: "), err
+
+
 def _without_wall_time(metrics: dict) -> dict:
     return {k: v for k, v in metrics.items() if k not in ("wall_time_s", "recording")}
 

@@ -40,4 +40,5 @@ def test_bad_parameter_file_is_one_line_and_exit_2(tmp_path, capsys, recording, 
     assert code == 2
     assert time.perf_counter() - started < 1.0
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith(f"{tool}: parameter file {path}") and reason in err, err
+    prefix = "circhyd run" if tool == "run_experiment" else tool
+    assert err.count("\n") == 1 and err.startswith(f"{prefix}: parameter file {path}") and reason in err, err

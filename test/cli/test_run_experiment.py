@@ -70,7 +70,7 @@ def test_bad_options_exit_2(argv, capsys):
         main(argv)
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("run_experiment: ")
+    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("circhyd run: ")
 
 
 @pytest.mark.parametrize("duration", ["1e9", "3600.001", "inf"])
@@ -86,7 +86,7 @@ def test_duration_beyond_the_cap_is_refused_before_anything_is_allocated(duratio
 def test_duration_shorter_than_one_sample_is_one_line(duration, capsys):
     assert main(["--duration", duration, "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert err == f"run_experiment: --duration {float(duration):g} s is shorter than one sample (0.001 s)\n"
+    assert err == f"circhyd run: --duration {float(duration):g} s is shorter than one sample (0.001 s)\n"
 
 
 def test_one_sample_is_enough(capsys):
