@@ -56,6 +56,11 @@ class TrackingFilter:
         self._params = params.validated()
         self._k = tracking_filter_gains(self._T, self._params.bandwidth_hz)
 
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """The correction gains (k_0, k_1, k_2) applied to the innovation."""
+        return self._k
+
     def reset(self) -> None:
         """Forget the state; the next measurement initialises the angle, with zero rates."""
         self._z: list[float] | None = None
@@ -94,6 +99,16 @@ class LevantDifferentiator:
         l0, l1, l2 = self.LAMBDAS
         self._g = (l2 * L ** (1.0 / 3.0), l1 * L ** 0.5, l0 * L)
         self._h = self._T / self._params.levant_substeps
+
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """(2.0 L^(1/3), 1.5 L^(1/2), 1.1 L): the gains of the three equations above."""
+        return self._g
+
+    @property
+    def substep(self) -> float:
+        """The Euler sub-step h (s): the sample period over ``levant_substeps``."""
+        return self._h
 
     def reset(self) -> None:
         self._z: list[float] | None = None

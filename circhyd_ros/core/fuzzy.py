@@ -20,7 +20,8 @@ RULE_TABLE = (
     ("MS", "MS", "MS", "MB", "VB"),
     ("VB", "VS", "VS", "MB", "VB"),
 )
-_RULE_VALUES = tuple(tuple(OUTPUT_SINGLETONS[label] for label in row) for row in RULE_TABLE)
+#: Table 1 as output singleton values: RULE_VALUES[i][j] for the labels of s (row i) and ds/dt (column j).
+RULE_VALUES = tuple(tuple(OUTPUT_SINGLETONS[label] for label in row) for row in RULE_TABLE)
 
 
 def memberships(x: float) -> tuple[float, float, float, float, float]:
@@ -53,7 +54,7 @@ def normalized_gain(s_normalized: float, s_rate_normalized: float) -> float:
     """
     i, a0, a1 = _active(s_normalized)
     j, b0, b1 = _active(s_rate_normalized)
-    r0, r1 = _RULE_VALUES[i], _RULE_VALUES[i + 1]
+    r0, r1 = RULE_VALUES[i], RULE_VALUES[i + 1]
     num = a0 * (b0 * r0[j] + b1 * r0[j + 1]) + a1 * (b0 * r1[j] + b1 * r1[j + 1])
     den = (a0 + a1) * (b0 + b1)
     return num / den

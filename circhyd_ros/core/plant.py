@@ -118,16 +118,17 @@ class SampledPlant:
         return min(max(int(round(delay * substeps / self._timing.sample_period)), 0), substeps)
 
 
-def _plant_equations(p: PlantParameters) -> tuple:
-    """Eqs (1), (5), (7), (8) and the RK4 sub-step, for the parameters ``p``.
+#: The constants of (1)-(8) that :func:`equation_constants` returns, in this order.
+EQUATION_CONSTANTS = (
+    "orifice", "d2", "ps", "pt", "beta", "ar1", "ar2", "v10", "v20", "ci", "ce", "btr2", "inv_j", "mgl",
+    "tau_0", "tau_a", "w_d", "friction", "f_c", "f_s", "v_s", "v_tanh", "stop_min", "stop_max",
+    "k_stop", "b_stop", "kv", "servo", "wn2", "two_zeta_wn", "leak", "v1_min", "v2_min", "root_delta",
+)
 
-    Returns the functions :class:`NonlinearPlant` integrates, as closures over the constants of
-    ``p``: the right-hand side runs 20 times and more per sample, and local names cost nothing
-    to look up.  The state is the tuple x = (theta, omega, P_1, P_2, x_v, dx_v): angle,
-    velocity, chamber pressures, spool position and velocity (the last two used by the
-    second-order servo valve only).
-    """
-    sqrt, sin, exp, tanh = math.sqrt, math.sin, math.exp, math.tanh
+
+def equation_constants(p: PlantParameters) -> dict[str, float | bool]:
+    """The constants of (1)-(8) the plant integrates for ``p``, by name (:data:`EQUATION_CONSTANTS`):
+    their one home, read by the closures of the scalar plant and by the compiled kernels."""
     orifice = p.discharge_area_gradient * math.sqrt(2.0 / p.oil_density)   # C_d w sqrt(2/rho) of (1)
     d2 = p.orifice_transition_pressure ** 2                                # regularization delta^2
     ps, pt = p.supply_pressure, p.tank_pressure
@@ -152,7 +153,28 @@ def _plant_equations(p: PlantParameters) -> tuple:
     # for the stiffness estimates
     leak = ci + ce
     v1_min, v2_min = 1.0e-3 * v10, 1.0e-3 * v20
-    root_delta = sqrt(sqrt(d2))          # the orifice slope is 1 / sqrt(delta) at zero drop
+    root_delta = math.sqrt(math.sqrt(d2))          # the orifice slope is 1 / sqrt(delta) at zero drop
+    return dict(zip(EQUATION_CONSTANTS, (
+        orifice, d2, ps, pt, beta, ar1, ar2, v10, v20, ci, ce, btr2, inv_j, mgl, tau_0, tau_a, w_d,
+        friction, f_c, f_s, v_s, v_tanh, stop_min, stop_max, k_stop, b_stop, kv, servo, wn2, two_zeta_wn,
+        leak, v1_min, v2_min, root_delta)))
+
+
+def _plant_equations(p: PlantParameters) -> tuple:
+    """Eqs (1), (5), (7), (8) and the RK4 sub-step, for the parameters ``p``.
+
+    Returns the functions :class:`NonlinearPlant` integrates, as closures over the constants of
+    ``p``: the right-hand side runs 20 times and more per sample, and local names cost nothing
+    to look up.  The state is the tuple x = (theta, omega, P_1, P_2, x_v, dx_v): angle,
+    velocity, chamber pressures, spool position and velocity (the last two used by the
+    second-order servo valve only).
+    """
+    sqrt, sin, exp, tanh = math.sqrt, math.sin, math.exp, math.tanh
+    constants = equation_constants(p)
+    (orifice, d2, ps, pt, beta, ar1, ar2, v10, v20, ci, ce, btr2, inv_j, mgl, tau_0, tau_a, w_d,
+     friction, f_c, f_s, v_s, v_tanh, stop_min, stop_max, k_stop, b_stop, kv, servo, wn2, two_zeta_wn,
+     leak, v1_min, v2_min, root_delta) = (
+        constants[name] for name in EQUATION_CONSTANTS)
 
     def load_torque(theta: float, omega: float, t: float) -> float:
         """T_l of (7): payload gravity, disturbance, friction and end-stop contact."""

@@ -38,6 +38,15 @@ class SumOfSines:
         self._terms = [(a, 2.0 * math.pi * f, p) for a, f, p in zip(amplitudes, frequencies_hz, phases)]
         self._offset = offset
 
+    @property
+    def offset(self) -> float:
+        return self._offset
+
+    @property
+    def terms(self) -> tuple[tuple[float, float, float], ...]:
+        """(amplitude, angular frequency in rad/s, phase) of each sine."""
+        return tuple(self._terms)
+
     def sample(self, t: float) -> ReferenceSample:
         th, d1, d2, d3 = self._offset, 0.0, 0.0, 0.0
         for a, w, p in self._terms:
@@ -55,6 +64,23 @@ class FourierSeries:
     def __init__(self, mean: float, cosines: list[float], sines: list[float], period: float):
         self._mean, self._a, self._b = mean, cosines, sines
         self._w = 2.0 * math.pi / period
+
+    @property
+    def mean(self) -> float:
+        return self._mean
+
+    @property
+    def cosines(self) -> tuple[float, ...]:
+        return tuple(self._a)
+
+    @property
+    def sines(self) -> tuple[float, ...]:
+        return tuple(self._b)
+
+    @property
+    def angular_frequency(self) -> float:
+        """w = 2 pi / period (rad/s)."""
+        return self._w
 
     def sample(self, t: float) -> ReferenceSample:
         th, d1, d2, d3 = self._mean, 0.0, 0.0, 0.0
@@ -75,6 +101,23 @@ class SmoothStep:
         if duration <= 0.0:
             raise ValueError("duration must be positive")
         self._a, self._h, self._t0, self._T = start, end - start, t0, duration
+
+    @property
+    def start(self) -> float:
+        return self._a
+
+    @property
+    def height(self) -> float:
+        """end - start."""
+        return self._h
+
+    @property
+    def t0(self) -> float:
+        return self._t0
+
+    @property
+    def duration(self) -> float:
+        return self._T
 
     def sample(self, t: float) -> ReferenceSample:
         tau = (t - self._t0) / self._T

@@ -2,7 +2,7 @@
 
 The same RK4 sub-step, pressure clamps, stiffness check and input timing as
 :meth:`~circhyd_ros.core.plant.NonlinearPlant.step`, on a float array of the plant's constants.
-Those constants are read from the reference closures of :func:`~circhyd_ros.core.plant._plant_equations`
+Those constants are the reference plant's own, :func:`~circhyd_ros.core.plant.equation_constants`
 (:func:`plant_constants`), so that they have one home.
 """
 from __future__ import annotations
@@ -13,9 +13,9 @@ import numpy as np
 from numba import njit
 
 from ..params import PlantParameters
-from ..plant import _plant_equations
+from ..plant import equation_constants
 
-#: Names of the constants in :func:`_plant_equations` the kernels use, in the order of the array.
+#: Names of the constants of :func:`equation_constants` the kernels use, in the order of the array.
 CONSTANT_NAMES = ("orifice", "d2", "ps", "pt", "beta", "ar1", "ar2", "v10", "v20", "ci", "ce", "btr2",
                   "inv_j", "mgl", "tau_0", "tau_a", "w_d", "friction", "f_c", "f_s", "v_s", "v_tanh",
                   "stop_min", "stop_max", "k_stop", "b_stop", "kv", "servo", "wn2", "two_zeta_wn", "leak",
@@ -26,10 +26,8 @@ CONSTANT_NAMES = ("orifice", "d2", "ps", "pt", "beta", "ar1", "ar2", "v10", "v20
 
 
 def plant_constants(p: PlantParameters) -> np.ndarray:
-    """The constants of (1)-(8) for ``p``, taken from the closures the reference plant integrates."""
-    values: dict = {}
-    for fn in _plant_equations(p.validated()):
-        values.update(zip(fn.__code__.co_freevars, (cell.cell_contents for cell in fn.__closure__)))
+    """The constants of (1)-(8) for ``p``, those the reference plant integrates."""
+    values = equation_constants(p.validated())
     return np.array([float(values[name]) for name in CONSTANT_NAMES])
 
 

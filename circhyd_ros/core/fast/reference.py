@@ -68,12 +68,13 @@ def reference_array(trajectory: Trajectory, sample_period: float, samples: int) 
     out = np.empty((samples, 4))
     T = sample_period
     if isinstance(trajectory, SumOfSines):
-        _sum_of_sines(out, T, float(trajectory._offset), np.array(trajectory._terms, dtype=float).reshape(-1, 3))
+        _sum_of_sines(out, T, float(trajectory.offset), np.array(trajectory.terms, dtype=float).reshape(-1, 3))
     elif isinstance(trajectory, FourierSeries):
-        _fourier_series(out, T, float(trajectory._mean), np.array(trajectory._a, dtype=float),
-                        np.array(trajectory._b, dtype=float), float(trajectory._w))
+        _fourier_series(out, T, float(trajectory.mean), np.array(trajectory.cosines, dtype=float),
+                        np.array(trajectory.sines, dtype=float), float(trajectory.angular_frequency))
     elif isinstance(trajectory, SmoothStep):
-        _smooth_step(out, T, float(trajectory._a), float(trajectory._h), float(trajectory._t0), float(trajectory._T))
+        _smooth_step(out, T, float(trajectory.start), float(trajectory.height), float(trajectory.t0),
+                     float(trajectory.duration))
     else:       # any other trajectory: its own sample()
         for k in range(samples):
             r = trajectory.sample(k * T)

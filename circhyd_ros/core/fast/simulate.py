@@ -16,7 +16,7 @@ from ..closed_loop import SERIES, ExperimentConfig, SimulationResult, experiment
 from ..control.sliding_mode import SlidingModeController
 from ..control.registry import law_class
 from ..differentiators import LevantDifferentiator, TrackingFilter, make_differentiator
-from ..fuzzy import _RULE_VALUES
+from ..fuzzy import RULE_VALUES
 from ..plant import NonlinearPlant
 from ..reference import trajectory_from_params
 from ..sensor import AngleSensor
@@ -51,9 +51,9 @@ def _law_arrays(config: ExperimentConfig) -> tuple[int, np.ndarray]:
 def _filter_arrays(config: ExperimentConfig) -> tuple[int, np.ndarray, float, int]:
     estimator = make_differentiator(config.timing.sample_period, config.filter)
     if isinstance(estimator, TrackingFilter):
-        return FILTER_TRACKING, np.array(estimator._k), 0.0, 0
+        return FILTER_TRACKING, np.array(estimator.gains), 0.0, 0
     if isinstance(estimator, LevantDifferentiator):
-        return FILTER_LEVANT, np.array(estimator._g), estimator._h, config.filter.levant_substeps
+        return FILTER_LEVANT, np.array(estimator.gains), estimator.substep, config.filter.levant_substeps
     raise ValueError(f"the fast engine has no kernel for filter {config.filter.method!r}")
 
 
@@ -84,7 +84,7 @@ def simulate_fast(config: ExperimentConfig, progress: Callable[[float], None] | 
     out = np.empty((n, len(COLUMNS)))
     status, k = run_loop(plant_constants(config.plant), T, config.plant.substeps, config.timing.computation_delay,
                       config.plant.valve_limit, x0, noise, sp.range_min, sensor.resolution, 2 ** sp.adc_bits - 1,
-                      method, gains, levant_h, levant_substeps, reference, law, q, np.array(_RULE_VALUES),
+                      method, gains, levant_h, levant_substeps, reference, law, q, np.array(RULE_VALUES),
                          np.inf if abort_error is None else float(abort_error), out)
     if status == NON_FINITE:
         raise ValueError(f"valve command must be finite (got nan at sample {k})")
