@@ -1,6 +1,7 @@
 """Throughput and peak memory of ``report`` on a large recording.
 
     ./tools/env.sh python benchmarks/bench_report.py [--size-mb 300] [--compression zstd] [--keep]
+    ./tools/env.sh python benchmarks/bench_report.py --recording KEPT.mcap   # measure again on a kept one
 
 Makes a recording of about ``--size-mb`` MB in a temporary directory: a 20 s pure-core run
 (sensor noise included, so it compresses as a real one) repeated until the size is reached,
@@ -79,20 +80,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size-mb", type=float, default=300.0)
     parser.add_argument("--compression", choices=("none", "zstd", "lz4"), default="zstd")
     parser.add_argument("--keep", action="store_true", help="keep the recording (its path is printed)")
+    parser.add_argument("--recording", type=Path, default=None, metavar="MCAP",
+                        help="measure this recording instead of making one (e.g. one kept by --keep)")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args(argv)
     if not args.size_mb > 0:
         parser.error("--size-mb must be positive")
+    if args.recording is not None and not args.recording.is_file():
+        parser.error(f"--recording {args.recording}: no such file")
     work = Path(tempfile.mkdtemp(prefix="bench_report_"))
     try:
-        path = work / "run.mcap"
-        samples, write_s = make_recording(path, args.size_mb, args.compression)
+        if args.recording is None:
+            path = work / "run.mcap"
+            _, write_s = make_recording(path, args.size_mb, args.compression)
+            written = f"{args.compression}, written in {write_s:.1f} s"
+        else:
+            path, written = args.recording, "given"
         size_mb = path.stat().st_size / 1e6
-        print(f"recording: {path} {size_mb:.1f} MB ({args.compression}), {samples} samples "
-              f"({samples / 1000:.0f} s at 1 kHz), written in {write_s:.1f} s")
         rows = {}
         wall, cpu, rss, out = measure(["-c", READ_SERIES, str(path)])
         read_s = float(out.split()[0])
+        samples = int(out.split()[1])
+        print(f"recording: {path} {size_mb:.1f} MB, {samples} samples ({samples / 1000:.0f} s at 1 kHz), {written}")
         rows["series"] = {"wall_s": wall, "cpu_s": cpu, "read_s": read_s, "peak_rss_mb": rss,
                           "mb_per_s": size_mb / read_s, "mb_per_s_wall": size_mb / wall}
         print(f"series_from_recording + metrics: {read_s:.2f} s ({size_mb / read_s:.1f} MB/s); process "
@@ -104,10 +113,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{cpu:.2f} s CPU ({size_mb / cpu:.1f} MB per CPU s), peak RSS {rss:.0f} MB")
         print(f"(load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
         if args.json is not None:
-            args.json.write_text(json.dumps({"size_mb": size_mb, "compression": args.compression,
+            args.json.write_text(json.dumps({"size_mb": size_mb, "compression": args.compression if args.recording
+                                             is None else "as given",
                                              "samples": samples, **rows}, indent=2) + "\n")
     finally:
-        if args.keep:
+        if args.keep and args.recording is None:
             print(f"kept {work}")
         else:
             shutil.rmtree(work, ignore_errors=True)

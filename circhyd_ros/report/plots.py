@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -26,6 +27,9 @@ DEG = 180.0 / math.pi
 #: Default figure size (inches) and resolution: 800 x 500 pixel PNGs.
 FIGSIZE = (8.0, 5.0)
 DPI = 100
+#: Agg draws a long line in pieces of this many points: a dense curve (a chattering command)
+#: then rasterizes in a bounded buffer instead of one that grows with the curve.
+AGG_CHUNK = 10_000
 #: Legends right of the axes, where no curve is.
 _OUTSIDE = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", borderaxespad=0.0)
 _ANGLES = ("angle", "measured_angle", "x1")
@@ -186,5 +190,6 @@ def save_png(fig: Figure, path: str | Path, dpi: float | None = None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fig.savefig(path, format="png", dpi=dpi or fig.dpi, metadata={"Software": None})
+    with rc_context({"agg.path.chunksize": AGG_CHUNK}):
+        fig.savefig(path, format="png", dpi=dpi or fig.dpi, metadata={"Software": None})
     return path

@@ -25,6 +25,8 @@ from .series import Recording, RecordingError, recording_metrics, series_from_re
 ADAPTATION_SERIES = ("phi_hat_1", "phi_hat_2", "phi_hat_3", "proportional_gain")
 #: Stretches a long run is cut into for its figures (see :func:`plotted`).
 PLOT_BUCKETS = 4000
+#: Stretches whose extrema :func:`plotted` finds at once.
+_EXTREMA_ROWS = 256
 #: The series a report uses (metrics, tracking.png, adaptation.png): read only these.
 REPORT_SERIES = ("reference", "angle", "measured_angle", "x1", "command") + ADAPTATION_SERIES
 CSV_COLUMNS = ("label", "file", "controller", "angle_source", "duration_s", "window_start_s", "samples",
@@ -84,15 +86,20 @@ def plotted(series: Mapping[str, Any], buckets: int = PLOT_BUCKETS) -> Mapping[s
     keep[width - 1::width] = True
     keep[n - 1] = True
     angle = next((series[a] for a in ("angle", "measured_angle", "x1") if a in series), None)
-    curves = [series[k] for k in REPORT_SERIES if k in series]
-    if angle is not None and "reference" in series:
-        curves.append(np.asarray(series["reference"], dtype=float) - np.asarray(angle, dtype=float))
-    for values in curves:
-        values = np.asarray(values, dtype=float)
-        for pick, fill in ((np.argmin, np.inf), (np.argmax, -np.inf)):
-            padded = np.full(rows * width, fill)
-            padded[:n] = np.where(np.isnan(values), fill, values)      # NaN is neither extreme
-            keep[np.arange(rows) * width + pick(padded.reshape(rows, width), axis=1)] = True
+    curves = [np.asarray(series[k], dtype=float) for k in REPORT_SERIES if k in series]
+    reference = np.asarray(series["reference"], dtype=float) if angle is not None and "reference" in series else None
+    step = _EXTREMA_ROWS * width        # a few stretches at a time: the scratch arrays stay small
+    for lo in range(0, n, step):
+        hi = min(lo + step, n)
+        pieces = [values[lo:hi] for values in curves]
+        if reference is not None:
+            pieces.append(reference[lo:hi] - np.asarray(angle[lo:hi], dtype=float))
+        span = -(-(hi - lo) // width) * width
+        for values in pieces:
+            for pick, fill in ((np.argmin, np.inf), (np.argmax, -np.inf)):
+                padded = np.full(span, fill)
+                padded[:hi - lo] = np.where(np.isnan(values), fill, values)      # NaN is neither extreme
+                keep[lo + np.arange(span // width) * width + pick(padded.reshape(-1, width), axis=1)] = True
     keep = keep[:n]
     reduced = {k: (v[keep] if isinstance(v, np.ndarray) and v.shape == (n,) else v) for k, v in series.items()}
     return reduced

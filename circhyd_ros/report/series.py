@@ -113,22 +113,95 @@ def valve_limit(series: Mapping[str, Any]) -> float:
 # Reading records
 
 
-class _Topic:
-    """Samples of one topic in arrival order, as numpy blocks: stamps (ns), log times (ns) and
-    named float64 values; rows are added one at a time or a block at once.  Only what the
-    alignment needs is kept: the ``keep`` names, stamps if ``stamped`` (not for valve_command),
-    log times while ``timed`` (the valve commands and the topic they are matched against)."""
+#: Initial capacity (values) of a topic's series; it doubles as rows arrive.
+FIRST_CAPACITY = 4096
 
-    def __init__(self, keep: frozenset[str] | None = None, stamped: bool = True) -> None:
+
+class _Column:
+    """One series of a topic, appended block by block into one array grown in place
+    (``ndarray.resize``: a large buffer is remapped, not copied, and pages not yet written
+    cost no memory), so that a long recording's series take their own size once, with no
+    blocks to join at the end."""
+
+    __slots__ = ("size", "_buffer")
+
+    def __init__(self, dtype: type) -> None:
+        self.size = 0
+        self._buffer = np.empty(0, dtype)
+
+    def extend(self, values: np.ndarray) -> None:
+        n = values.size
+        if self.size + n > self._buffer.size:
+            self._buffer.resize(max(2 * self._buffer.size, self.size + n, FIRST_CAPACITY), refcheck=False)
+        self._buffer[self.size:self.size + n] = values
+        self.size += n
+
+    def extend_nan(self, n: int) -> None:
+        self.extend(np.full(n, np.nan))
+
+    def slice(self, start: int, stop: int) -> np.ndarray:
+        """A copy of values ``start:stop`` (no view may outlive a resize)."""
+        return self._buffer[start:stop].copy()
+
+    def take(self) -> np.ndarray:
+        """The values as one array, without a copy; the column is empty afterwards."""
+        out, self._buffer = self._buffer, np.empty(0, self._buffer.dtype)
+        out.resize(self.size, refcheck=False)
+        self.size = 0
+        return out
+
+
+class _Topic:
+    """Samples of one topic in arrival order: stamps (ns), log times (ns) and named float64
+    values, each a :class:`_Column`; rows are added one at a time or a block at once.  Only what
+    the alignment needs is kept: the ``keep`` names less those :meth:`drop` ped, stamps if
+    ``stamped`` (not for valve_command), log times while ``timed`` (the valve commands and the
+    topic they are matched against), nothing after :meth:`discard`.  A topic given an ``anchor``
+    (its namespace's first stamped topic) holds no stamps of its own while they equal the
+    anchor's first rows (the usual case: every topic carries the sample stamps), only the few
+    blocks not yet compared."""
+
+    def __init__(self, keep: frozenset[str] | None = None, stamped: bool = True,
+                 anchor: "_Topic | None" = None) -> None:
         self.keep = keep                 # the value names kept (None: all)
         self.stamped = stamped
-        self.timed = True
         self.rows = 0
-        self._blocks: list[tuple[int, np.ndarray | None, np.ndarray | None, dict[str, np.ndarray]]] = []
+        self.discarded = False
+        self._anchor = anchor if stamped else None
+        self._stamps = _Column(np.int64) if stamped and self._anchor is None else None
+        self._pending: list[np.ndarray] = []     # stamps not yet compared with the anchor's
+        self._shared = 0                         # rows whose stamps equal the anchor's
+        self._log_times: _Column | None = _Column(np.int64)
+        self._values: dict[str, _Column] = {}
+        self._dropped: set[str] = set()
+        self._final: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]] | None = None
         self._names: tuple[str, ...] | None = None
-        self._stamps = array("q")
-        self._log_times = array("q")
-        self._columns: list[array] = []
+        self._one_stamps = array("q")
+        self._one_log_times = array("q")
+        self._one_columns: list[array] = []
+
+    @property
+    def timed(self) -> bool:
+        return self._log_times is not None
+
+    @timed.setter
+    def timed(self, value: bool) -> None:
+        if not value:
+            self._log_times = None
+
+    def has(self, name: str) -> bool:
+        """Whether rows with series ``name`` were kept."""
+        return name in self._values
+
+    def drop(self, name: str) -> None:
+        """Stop keeping series ``name`` (and forget what was kept)."""
+        self._values.pop(name, None)
+        self._dropped.add(name)
+
+    def discard(self) -> None:
+        """Keep nothing more of this topic (its rows are still counted)."""
+        self.discarded = True
+        self._values, self._log_times, self._stamps, self._anchor, self._pending = {}, None, None, None, []
 
     def add(self, stamp: int, log_time: int, names: tuple[str, ...], values: Sequence[float]) -> None:
         if self.keep is not None:
@@ -137,49 +210,98 @@ class _Topic:
         if names != self._names:
             self.flush()
             self._names = names
-            self._columns = [array("d") for _ in names]
-        self._stamps.append(stamp)
-        self._log_times.append(log_time)
-        for column, value in zip(self._columns, values):
+            self._one_columns = [array("d") for _ in names]
+        self._one_stamps.append(stamp)
+        self._one_log_times.append(log_time)
+        for column, value in zip(self._one_columns, values):
             column.append(value)
 
     def add_block(self, stamps: np.ndarray, log_times: np.ndarray, values: dict[str, np.ndarray]) -> None:
         self.flush()
         n = log_times.size
-        if n:
-            keep = self.keep
+        if not n:
+            return
+        if self.discarded:
             self.rows += n
-            self._blocks.append((n, stamps if self.stamped else None, log_times if self.timed else None,
-                                 values if keep is None else {k: v for k, v in values.items() if k in keep}))
+            return
+        keep, dropped = self.keep, self._dropped
+        values = {k: v for k, v in values.items() if (keep is None or k in keep) and k not in dropped}
+        for name, column in self._values.items():
+            if name not in values:
+                column.extend_nan(n)
+        for name, v in values.items():
+            column = self._values.get(name)
+            if column is None:
+                column = self._values[name] = _Column(np.float64)
+                column.extend_nan(self.rows)
+            column.extend(v)
+        if self._log_times is not None:
+            self._log_times.extend(log_times)
+        if self._stamps is not None:
+            self._stamps.extend(stamps)
+        elif self._anchor is not None:
+            self._pending.append(stamps)
+            self._compare(final=False)
+        self.rows += n
 
     def flush(self) -> None:
-        if self._names is not None and len(self._stamps):
-            names, columns = self._names, self._columns
-            stamps, log_times = np.frombuffer(self._stamps, dtype=np.int64), np.frombuffer(self._log_times, np.int64)
+        if self._names is not None and len(self._one_stamps):
+            names, columns = self._names, self._one_columns
+            stamps = np.frombuffer(self._one_stamps, dtype=np.int64)
+            log_times = np.frombuffer(self._one_log_times, np.int64)
             self._names = None
             self.add_block(stamps, log_times, {n: np.frombuffer(c, dtype=np.float64) for n, c in zip(names, columns)})
-        self._names, self._stamps, self._log_times, self._columns = None, array("q"), array("q"), []
+        self._names, self._one_stamps, self._one_log_times, self._one_columns = None, array("q"), array("q"), []
+
+    # -- stamps shared with the anchor ----------------------------------------------------------
+    def _anchor_stamps(self, start: int, stop: int) -> np.ndarray | None:
+        """The anchor's stamps ``start:stop``, None while it has fewer rows."""
+        anchor = self._anchor
+        if anchor._final is not None:
+            return anchor._final[0][start:stop] if stop <= anchor._final[0].size else None
+        return anchor._stamps.slice(start, stop) if stop <= anchor._stamps.size else None
+
+    def _compare(self, final: bool) -> None:
+        """Compare the pending stamps with the anchor's, as far as it has them; at the first
+        difference (or, when ``final``, rows the anchor lacks) the topic keeps its own stamps."""
+        while self._pending:
+            stamps = self._pending[0]
+            theirs = self._anchor_stamps(self._shared, self._shared + stamps.size)
+            if theirs is None and not final:
+                return
+            if theirs is None or not np.array_equal(theirs, stamps):
+                own = _Column(np.int64)
+                if self._shared:
+                    own.extend(self._anchor_stamps(0, self._shared))
+                for block in self._pending:
+                    own.extend(block)
+                self._stamps, self._anchor, self._pending = own, None, []
+                return
+            self._shared += stamps.size
+            self._pending.pop(0)
 
     def clear(self) -> None:
-        self._blocks = []
+        self._final, self._values = None, {}
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """(stamps, log_times, values by name): the blocks joined, NaN where a block lacks a name;
-        stamps or log times that were not all kept are empty."""
+        """(stamps, log_times, values by name), NaN where a row lacks a name; stamps or log times
+        that were not all kept are empty.  Computed once (the columns are then released)."""
         self.flush()
-        blocks = self._blocks
-        empty = np.empty(0, np.int64)
-        stamps = np.concatenate([b[1] for b in blocks]) if blocks and all(b[1] is not None for b in blocks) else empty
-        log_times = (np.concatenate([b[2] for b in blocks]) if blocks and all(b[2] is not None for b in blocks)
-                     else empty)
-        blocks = self._blocks = [(b[0], None, None, b[3]) for b in blocks]
-        names = list(dict.fromkeys(n for b in blocks for n in b[3]))
-        values = {}
-        for n in names:       # one column at a time, its blocks freed at once: a column's memory, not a topic's
-            values[n] = np.concatenate([b[3].pop(n, None) if n in b[3] else np.full(b[0], np.nan) for b in blocks])
-        self._blocks = [(self.rows, stamps if stamps.size else None, log_times if log_times.size else None, values)] \
-            if blocks else []
-        return stamps, log_times, values
+        if self._final is None:
+            empty = np.empty(0, np.int64)
+            if self._anchor is not None:
+                self._anchor.arrays()
+                self._compare(final=True)
+            if self._anchor is not None:          # every row's stamp is the anchor's
+                stamps = self._anchor._final[0][:self.rows]
+            else:
+                stamps = self._stamps.take() if self._stamps is not None else empty
+            log_times = self._log_times.take() if self._log_times is not None else empty
+            values = {}
+            for name in list(self._values):
+                values[name] = self._values.pop(name).take()
+            self._final = (stamps, log_times, values)
+        return self._final
 
 
 _JOINT_STATE_SERIES = {MEASURED_JOINT_STATES: ("measured_angle",), JOINT_STATES: ("x1", "x2", "x3"),
@@ -190,9 +312,9 @@ class _Channel:
     """Decodes one recorded channel of a circhyd_ros topic into its :class:`_Topic`: blocks of
     messages laid out alike through a :class:`FixedLayout`, any other message one by one."""
 
-    def __init__(self, ch: ChannelInfo, name: str, topic: _Topic, notes: list[str]):
-        self.ch, self.name, self.topic, self.notes = ch, name, topic, notes
-        self.base = _base(name)
+    def __init__(self, ch: ChannelInfo, where: tuple[str, str], topic: _Topic, notes: list[str]):
+        self.ch, (self.ns, self.name), self.topic, self.notes = ch, where, topic, notes
+        self.base = _base(self.name)
         self.count = 0
         self.decode_failures = 0
         self._decoder = None
@@ -366,25 +488,57 @@ def _mcap_files(path: Path) -> list[Path]:
         raise RecordingError(str(exc)) from None
 
 
-def _topic(topics: dict[tuple[str, str], _Topic], where: tuple[str, str], keep: frozenset[str] | None) -> _Topic:
+def _topic(topics: dict[tuple[str, str], _Topic], where: tuple[str, str], keep: frozenset[str] | None,
+           reevaluated: bool) -> _Topic:
     """The :class:`_Topic` of ``where`` (namespace, name); log times are kept for the valve
     commands and measured_joint_states, and for the others only while a namespace has no
-    measured_joint_states (which is then what commands are matched against by log time)."""
+    measured_joint_states (which is then what commands are matched against by log time).  The
+    commands and diagnostics :func:`_align` will not show (the re-evaluated ones, or the recorded
+    ones when ``reevaluated``) keep their stamps only."""
     topic = topics.get(where)
     if topic is None:
         ns, name = where
-        topic = topics[where] = _Topic(keep, stamped=_base(name) != VALVE_COMMAND)
+        stamped = _base(name) != VALVE_COMMAND
+        if _base(name) in (VALVE_COMMAND, CONTROLLER_DIAGNOSTICS) and (_base(name) != name) != reevaluated:
+            keep = frozenset()
+        anchor = next((t for (other_ns, _), t in topics.items() if other_ns == ns and t.stamped), None)
+        topic = topics[where] = _Topic(keep, stamped=stamped, anchor=anchor)
         if name == MEASURED_JOINT_STATES:
             for (other_ns, other), t in topics.items():
                 if other_ns == ns and other not in (MEASURED_JOINT_STATES,) and _base(other) != VALVE_COMMAND:
                     t.timed = False
-        elif _base(name) != VALVE_COMMAND and (ns, MEASURED_JOINT_STATES) in topics:
+        elif stamped and (ns, MEASURED_JOINT_STATES) in topics:
             topic.timed = False
     return topic
 
 
+#: (topic, series, its copy's topic): :func:`_align` takes the copy only when the topic lacks the series.
+_COPIES = tuple((REFERENCE, key, CONTROLLER_DIAGNOSTICS)
+                for key in ("reference", "reference_velocity", "reference_acceleration")) + (
+    (MEASURED_JOINT_STATES, "measured_angle", GROUND_TRUTH),)
+
+
+def _supersede(topics: dict[tuple[str, str], _Topic], ns: str, reevaluated: bool) -> None:
+    """Stop keeping what :func:`_align` will not use, as soon as what it uses instead is there:
+    the copies of :data:`_COPIES`, and the valve commands (and with them every log time) once
+    the diagnostics hold the command."""
+    prefix = f"{REEVALUATED}/" if reevaluated else ""
+    for first, key, copy in _COPIES:
+        used = topics.get((ns, first))
+        other = topics.get((ns, prefix + copy if copy == CONTROLLER_DIAGNOSTICS else copy))
+        if used is not None and other is not None and used.has(key) and other.has(key):
+            other.drop(key)
+    diagnostics = topics.get((ns, prefix + CONTROLLER_DIAGNOSTICS))
+    if diagnostics is not None and diagnostics.has("command"):
+        for (other_ns, name), t in topics.items():
+            if other_ns == ns:
+                t.timed = False
+                if name == prefix + VALVE_COMMAND and not t.discarded:
+                    t.discard()
+
+
 def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recording",
-               keep: frozenset[str] | None = None) -> ReadReport:
+               keep: frozenset[str] | None = None, reevaluated: bool = False) -> ReadReport:
     """Decode the circhyd_ros topics of one MCAP file into ``topics``, in one pass; its read report."""
     try:
         reader = BagReader(path, scan=False)
@@ -401,11 +555,12 @@ def _read_file(path: Path, topics: dict[tuple[str, str], _Topic], rec: "Recordin
             if handler is False:
                 where = _split_topic(ch.topic)
                 handler = channels[ch.id] = None if where is None else _Channel(
-                    ch, where[1], _topic(topics, where, keep), rec.notes)
+                    ch, where, _topic(topics, where, keep, reevaluated), rec.notes)
             if handler is None:
                 counts[ch.topic] = counts.get(ch.topic, 0) + log_times.size
             else:
                 handler.add_batch(log_times, rows)
+                _supersede(topics, handler.ns, reevaluated)
     except OSError as exc:
         raise RecordingError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     for handler in channels.values():
@@ -521,7 +676,9 @@ def _align(topics: dict, ns: str, rec: Recording, reevaluated: bool) -> None:
         for key, col in columns.items():
             out.setdefault((name, key), col)
     origin = _origin(rec.run, int(grid[0]))
-    rec["time"] = (grid - origin).astype(float) * 1e-9
+    time = (grid - origin).astype(float)
+    time *= 1e-9                                      # in place: one series' memory, not three
+    rec["time"] = time
     rec["stamp_ns"] = grid
 
     def take(name: str, key: str, as_name: str | None = None) -> bool:
@@ -637,7 +794,7 @@ def series_from_recording(path: str | Path, namespace: str | None = None, reeval
     rec.path = path
     topics: dict[tuple[str, str], _Topic] = {}
     for file in _mcap_files(path):
-        report = _read_file(file, topics, rec, keep)
+        report = _read_file(file, topics, rec, keep, reevaluated)
         if not report.ok:
             rec.truncated |= not report.complete
             rec.damage.append(f"{file}: {report.damage()}")
@@ -701,6 +858,11 @@ def _present(series: Mapping[str, np.ndarray], *names: str) -> np.ndarray:
     return keep
 
 
+def _rows(mask: np.ndarray) -> slice | np.ndarray:
+    """``mask`` as an index: every row as a slice (a view, not a copy of the series)."""
+    return slice(None) if mask.all() else mask
+
+
 def recording_metrics(series: Mapping[str, np.ndarray], valve_limit_v: float | None = None,
                       window_start: float | None = None) -> dict[str, Any]:
     """:func:`~circhyd_ros.core.metrics.tracking_metrics` of a recording's series, or as much
@@ -739,22 +901,25 @@ def recording_metrics(series: Mapping[str, np.ndarray], valve_limit_v: float | N
         keep = _present(series, "reference", source, "command")
         if not keep.any():
             raise RecordingError("no sample holds the reference, the angle and the command together")
-        metrics.update(tracking_metrics(t[keep], np.asarray(series["reference"], float)[keep], angle[keep],
-                                        np.asarray(series["command"], float)[keep], limit, window_start))
+        rows = _rows(keep)
+        metrics.update(tracking_metrics(t[rows], np.asarray(series["reference"], float)[rows], angle[rows],
+                                        np.asarray(series["command"], float)[rows], limit, window_start))
         metrics["samples_missing"] = int((~keep).sum())
     elif "command" in series:
         keep = _present(series, "command")
         if not keep.any():
             raise RecordingError("no sample holds a valve command")
-        metrics.update(command_metrics(t[keep], np.asarray(series["command"], float)[keep], limit, window_start))
+        rows = _rows(keep)
+        metrics.update(command_metrics(t[rows], np.asarray(series["command"], float)[rows], limit, window_start))
         metrics["samples_missing"] = int((~keep).sum())
     if "measured_angle" in series and "x1" in series:
         both = _present(series, "measured_angle", "x1")
         if both.any():
-            metrics.update(estimate_metrics(t[both], np.asarray(series["measured_angle"], float)[both],
-                                            np.asarray(series["x1"], float)[both],
+            rows = _rows(both)
+            metrics.update(estimate_metrics(t[rows], np.asarray(series["measured_angle"], float)[rows],
+                                            np.asarray(series["x1"], float)[rows],
                                             metrics.get("window_start_s", window_start)))
-            metrics.setdefault("window_start_s", float(t[both][0]) if window_start is None else window_start)
+            metrics.setdefault("window_start_s", float(t[rows][0]) if window_start is None else window_start)
             metrics.setdefault("samples", int(both.sum()))
     else:
         not_computed.update(dict.fromkeys(ESTIMATE_KEYS, _NO_ESTIMATE))
