@@ -35,6 +35,7 @@ import rclpy.timer  # noqa: E402
 
 from circhyd_ros.core.closed_loop import ExperimentConfig, simulate  # noqa: E402
 from circhyd_ros.core.control.base import Controller  # noqa: E402
+from circhyd_ros.core.fast.stepper import CompiledPlant  # noqa: E402
 from circhyd_ros.core.plant import NonlinearPlant  # noqa: E402
 from circhyd_ros.core.sensor import AngleSensor  # noqa: E402
 from circhyd_ros.ros import cdr, controller_node, filter_node, health  # noqa: E402
@@ -55,7 +56,8 @@ LAW = "control law (eq 25 for afsmc)"
 #: The callbacks, each with pieces that run inside it: (owner, method, label, depth).
 CALLBACKS = (
     (PlantSimulator, "_on_command", "plant_sim: valve_command callback", 0),
-    (NonlinearPlant, "step", PHYSICS, 1),
+    (NonlinearPlant, "step", PHYSICS, 1),          # the pure core's (simulate)
+    (CompiledPlant, "step", PHYSICS, 1),           # the plant node's
     (PlantStep, "publish", "sensor read, encode, publish the next sample", 1),
     (AngleFilter, "_on_measurement", "angle_filter: measured_joint_states callback", 0),
     (ControllerNode, "_on_state", "controller: joint_states callback", 0),

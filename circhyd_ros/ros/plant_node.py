@@ -26,7 +26,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from ..core.params import PlantParameters, SensorParameters, TimingParameters
-from ..core.plant import NonlinearPlant, PlantState
+from ..core.fast.stepper import CompiledPlant
+from ..core.plant import PlantState
 from ..core.sensor import AngleSensor
 from . import cdr
 from . import interfaces as names
@@ -71,7 +72,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         value = self._params.value
         self._timing: TimingParameters = value(TimingParameters)
         self._local: PlantNodeParameters = value(PlantNodeParameters)
-        self._plant = NonlinearPlant(value(PlantParameters), self._timing)
+        self._plant = CompiledPlant(value(PlantParameters), self._timing)   # NonlinearPlant, compiled
         self.lockstep = self._local.lockstep
         self.stats = LoopStatistics(window=stats_window)
         self.started = False

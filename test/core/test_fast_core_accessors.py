@@ -19,7 +19,7 @@ def test_no_private_attribute_of_another_object_is_read(path):
     tree = ast.parse(path.read_text())
     private = [(node.lineno, ast.unparse(node)) for node in ast.walk(tree)
                if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
-               and not (isinstance(node.value, ast.Name) and node.value.id == "self")]
+               and ast.unparse(node.value) not in ("self", "super()")]     # a subclass's own and its base's
     imported = [(node.lineno, alias.name) for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
                 and node.level > 0 for alias in node.names if alias.name.startswith("_")]
     assert not private and not imported, (private, imported)
