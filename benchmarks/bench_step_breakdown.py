@@ -149,17 +149,17 @@ def instrument(timing: Timing) -> list[tuple[object, str, object]]:
         originals.append((owner, name, function))
         setattr(owner, name, timing.wrap(function, label, callback=(owner, name, label, depth) in CALLBACKS
                                          and depth == 0))
-    start, finish = PlantSimulator.start, PlantSimulator._finish
-    originals += [(PlantSimulator, "start", start), (PlantSimulator, "_finish", finish)]
+    start, finish = PlantSimulator.start, PlantSimulator._finished
+    originals += [(PlantSimulator, "start", start), (PlantSimulator, "_finished", finish)]
 
     def timed_start(self):
         start(self)
         timing.on = True
 
-    def timed_finish(self):
+    def timed_finish(self, k: int):
         timing.on = False
-        finish(self)
-    PlantSimulator.start, PlantSimulator._finish = timed_start, timed_finish
+        finish(self, k)
+    PlantSimulator.start, PlantSimulator._finished = timed_start, timed_finish
     return originals
 
 
