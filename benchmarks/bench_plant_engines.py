@@ -1,5 +1,8 @@
 """Plant step alone, three engines: the scalar reference, a Numba kernel, a numpy batch of N runs.
 
+Also ``CompiledPlant.step`` (core/fast/stepper.py): the scalar plant's interface on the Numba
+kernel, the ground truth included, as plant_sim steps it.
+
 The numpy batch steps N plants together as arrays (fixed ``substeps`` RK4 sub-steps: the
 reference's stiffness re-stepping, which differs per run, is left out, so the batch figure is
 a lower bound of its cost).  CPU time (time.process_time) per sample and per run-sample.
@@ -20,6 +23,7 @@ import numpy as np
 
 from circhyd_ros.core.fast.plant import (AR1, AR2, BETA, BTR2, CE, CI, D2, INV_J, KV, MGL, ORIFICE, PS, PT,
                                          TAU_0, V10, V20, plant_constants, plant_step)
+from circhyd_ros.core.fast.stepper import CompiledPlant
 from circhyd_ros.core.params import PlantParameters, TimingParameters
 from circhyd_ros.core.plant import NonlinearPlant
 
@@ -29,8 +33,11 @@ def _commands(samples: int) -> np.ndarray:
     return 0.2 * np.sin(0.5 * np.pi * 1.0e-3 * np.arange(samples))
 
 
-def scalar(samples: int) -> float:
-    plant = NonlinearPlant()
+def scalar(samples: int, cls: type[NonlinearPlant] = NonlinearPlant) -> float:
+    """CPU seconds of ``samples`` calls of ``cls().step`` (after one untimed call)."""
+    plant = cls()
+    plant.step(0.0)
+    plant.reset()
     u = _commands(samples)
     t0 = time.process_time()
     for k in range(samples):
@@ -103,6 +110,7 @@ def main() -> None:
     print(f"plant step alone, {n} samples of 1 ms, CPU time per sample (per run-sample for the batch)")
     print(f"  scalar reference           {scalar(n) / n * 1e6:8.2f} us")
     print(f"  numba kernel (1 run)       {numba_kernel(n) / n * 1e6:8.2f} us")
+    print(f"  CompiledPlant.step         {scalar(n, CompiledPlant) / n * 1e6:8.2f} us   (plant_sim's: state included)")
     for runs in (1, 16, 256):
         print(f"  numpy batch of {runs:3d} runs    {numpy_batch(n, runs) / (n * runs) * 1e6:8.2f} us")
 
