@@ -35,6 +35,7 @@ import rclpy.timer  # noqa: E402
 
 from circhyd_ros.core.closed_loop import ExperimentConfig, simulate  # noqa: E402
 from circhyd_ros.core.control.base import Controller  # noqa: E402
+from circhyd_ros.core.fast.stepper import CompiledPlant  # noqa: E402
 from circhyd_ros.core.plant import NonlinearPlant  # noqa: E402
 from circhyd_ros.core.sensor import AngleSensor  # noqa: E402
 from circhyd_ros.ros import cdr, controller_node, filter_node, health  # noqa: E402
@@ -55,7 +56,8 @@ LAW = "control law (eq 25 for afsmc)"
 #: The callbacks, each with pieces that run inside it: (owner, method, label, depth).
 CALLBACKS = (
     (PlantSimulator, "_on_command", "plant_sim: valve_command callback", 0),
-    (NonlinearPlant, "step", PHYSICS, 1),
+    (NonlinearPlant, "step", PHYSICS, 1),          # the pure core's (simulate)
+    (CompiledPlant, "step", PHYSICS, 1),           # the plant node's
     (PlantStep, "publish", "sensor read, encode, publish the next sample", 1),
     (AngleFilter, "_on_measurement", "angle_filter: measured_joint_states callback", 0),
     (ControllerNode, "_on_state", "controller: joint_states callback", 0),
@@ -147,17 +149,17 @@ def instrument(timing: Timing) -> list[tuple[object, str, object]]:
         originals.append((owner, name, function))
         setattr(owner, name, timing.wrap(function, label, callback=(owner, name, label, depth) in CALLBACKS
                                          and depth == 0))
-    start, finish = PlantSimulator.start, PlantSimulator._finish
-    originals += [(PlantSimulator, "start", start), (PlantSimulator, "_finish", finish)]
+    start, finish = PlantSimulator.start, PlantSimulator._finished
+    originals += [(PlantSimulator, "start", start), (PlantSimulator, "_finished", finish)]
 
     def timed_start(self):
         start(self)
         timing.on = True
 
-    def timed_finish(self):
+    def timed_finish(self, k: int):
         timing.on = False
-        finish(self)
-    PlantSimulator.start, PlantSimulator._finish = timed_start, timed_finish
+        finish(self, k)
+    PlantSimulator.start, PlantSimulator._finished = timed_start, timed_finish
     return originals
 
 
