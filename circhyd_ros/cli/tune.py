@@ -23,7 +23,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from circhyd_ros.cli.run_experiment import _OneLineParser
     from circhyd_ros.report.comparison import add_engine_argument
     from circhyd_ros.report.cluster import add_scheduler_argument
-    from circhyd_ros.report.tuning import SCENARIO_SETS, SEARCH_SPACE
+    from circhyd_ros.report.tuning import OBJECTIVES, SCENARIO_SETS, SEARCH_SPACE
 
     parser = _OneLineParser(prog="circhyd tune", description=__doc__.splitlines()[0],
                             formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -37,6 +37,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                              "comma separated")
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds of every run (default: each scenario's own, 40 s)")
+    parser.add_argument("--objective", choices=list(OBJECTIVES), default="worst",
+                        help="worst: the worst scenario cost (deg); goals: the worst ratio of cost to the "
+                             "scenario's goal bound (issue 14: absolute goal, 1.1 x the best other law's default)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler")
     add_engine_argument(parser)
     parser.add_argument("--storage", default=None, metavar="URL",
@@ -60,8 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     """``circhyd tune``."""
     args = parse_args(argv)
     from circhyd_ros.report.cluster import SchedulerError, campaign_executor
-    from circhyd_ros.report.tuning import (SCENARIO_SETS, StudyMismatchError, run_study, tuning_scenarios,
-                                           write_study)
+    from circhyd_ros.report.tuning import (OBJECTIVES, SCENARIO_SETS, StudyMismatchError, run_study,
+                                           tuning_scenarios, write_study)
 
     names = [] if args.scenarios in SCENARIO_SETS else [n for n in args.scenarios.split(",") if n]
     try:
@@ -77,13 +80,13 @@ def main(argv: list[str] | None = None) -> int:
         with campaign_executor(args.scheduler) as executor:
             study = run_study(args.law, scenarios, args.output, trials=args.trials, seed=args.seed,
                               storage=args.storage, study_name=args.study_name, executor=executor,
-                              jobs=args.jobs, progress=progress)
+                              jobs=args.jobs, progress=progress, objective_name=args.objective)
         written = write_study(study, args.output, command.strip())
     except KeyboardInterrupt:
         print("tune: interrupted (the study and the finished runs are stored; run again to continue)",
               file=sys.stderr)
         return 130
-    except (SchedulerError, StudyMismatchError) as exc:
+    except (SchedulerError, StudyMismatchError, ValueError) as exc:
         print(f"tune: {exc}", file=sys.stderr)
         return 1
     except OSError as exc:
@@ -95,9 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tune: storage {args.storage or 'sqlite'}: {type(exc).__name__}: {str(exc).splitlines()[0]}",
               file=sys.stderr)
         return 1
-    best, first = study.best_trial, study.trials[0]
+    best, first, unit = study.best_trial, study.trials[0], OBJECTIVES[args.objective]
     print(f"tune: {len(study.trials)} trials in {time.perf_counter() - started:.1f} s; best trial {best.number}: "
-          f"{best.value:.4g} deg (starting gains {first.value:.4g} deg); wrote {', '.join(str(p) for p in written)}")
+          f"{best.value:.4g} {unit} (starting gains {first.value:.4g} {unit}); wrote {', '.join(str(p) for p in written)}")
     return 0
 
 

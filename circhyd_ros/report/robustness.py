@@ -358,6 +358,30 @@ BEST_FACTOR = 1.10
 AT_BOUND_LIMIT_S = 1.0
 
 
+def error_goal_deg(row: dict[str, Any]) -> float | None:
+    """The absolute max |e| goal of :data:`ERROR_GOALS` (deg) for a run's row, None where none applies."""
+    if not row.get("nominal"):
+        return None
+    bounds = [bound for prefix, payload, bound in ERROR_GOALS
+              if row.get("trajectory", "").startswith(prefix) and row.get("payload_kg", 0.0) <= payload]
+    return min(bounds) if bounds else None
+
+
+def goal_bound_deg(row: dict[str, Any], others: Sequence[dict[str, Any]]) -> float | None:
+    """The largest max |e| (deg) that meets every accuracy goal of :func:`goal_failures` in the
+    scenario of ``row``, given the other laws' rows of that scenario: the absolute goal,
+    :data:`BEST_FACTOR` x the best other law, and SMC's figure with payload (AFSMC must be ahead)."""
+    bounds = [b for b in (error_goal_deg(row),) if b is not None]
+    errs = {o["law"]: o.get("max_abs_error_deg") for o in others}
+    finite = [e for e in errs.values() if isinstance(e, float) and math.isfinite(e)]
+    if finite:
+        bounds.append(BEST_FACTOR * min(finite))
+    smc = errs.get("smc")
+    if row.get("payload_kg", 0.0) > 0.0 and isinstance(smc, float) and math.isfinite(smc):
+        bounds.append(smc)
+    return min(bounds) if bounds else None
+
+
 def goal_failures(rows: Sequence[dict[str, Any]], law: str = "afsmc") -> list[str]:
     """The goals of issue 14 that ``rows`` miss, one line each (empty: all met)."""
     by = {(r["scenario"], r["law"]): r for r in rows}
@@ -371,10 +395,9 @@ def goal_failures(rows: Sequence[dict[str, Any]], law: str = "afsmc") -> list[st
         if r.get("status") != "ok" or r.get("end_stop") or (r.get("saturation_percent") or 0.0) > 0.0:
             out.append(f"{name}: {law} {r.get('status')}, end stop {r.get('end_stop')}, "
                        f"saturated {r.get('saturation_percent')} %")
-        for prefix, payload, bound in ERROR_GOALS:
-            if (r.get("nominal") and r.get("trajectory", "").startswith(prefix) and r.get("payload_kg", 0.0) <= payload
-                    and isinstance(err, float) and err >= bound):
-                out.append(f"{name}: {law} max |e| {err:.3f} deg >= {bound} deg")
+        bound = error_goal_deg(r)
+        if bound is not None and isinstance(err, float) and err >= bound:
+            out.append(f"{name}: {law} max |e| {err:.3f} deg >= {bound} deg")
         others = [by[(name, o)].get("max_abs_error_deg") for o in LAWS if o != law and (name, o) in by]
         others = [e for e in others if isinstance(e, float) and math.isfinite(e)]
         if others and isinstance(err, float) and err > BEST_FACTOR * min(others):

@@ -17,13 +17,16 @@ from typing import Any, Callable, Mapping, Sequence
 
 from ..core.control.registry import parameter_groups
 from .formatting import csv_text
-from .robustness import Scenario, run_campaign, scenario_matrix
+from .robustness import Scenario, goal_bound_deg, run_campaign, scenario_matrix
 
 #: Per law, the gains searched: a factor F (log-uniform over default/F .. default*F) or, for a
 #: gain whose default is 0, an explicit (low, high); either is clipped to the spec's bounds.
 SEARCH_SPACE: dict[str, dict[str, float | tuple[float, float]]] = {
     "afsmc": {"c1": 10.0, "c2": 10.0, "gain_min": 10.0, "gain_max": 10.0, "gamma_2": 100.0,
-              "boundary_layer": 10.0},
+              "boundary_layer": 10.0, "gamma_1": 100.0, "gamma_3": 100.0,
+              # the robust-adaptive remedies of docs/robustness.md and phi_2(0) within its projection bounds
+              "integral_gain": 10.0, "adaptation_filter_hz": 3.0, "e_modification": 10.0,
+              "adaptation_dead_zone": 10.0, "phi_2_initial": (0.32, 0.46)},
     "asmc": {"c1": 10.0, "c2": 10.0, "proportional_gain": 10.0, "gamma_2": 100.0, "boundary_layer": 10.0},
     "smc": {"c1": 10.0, "c2": 10.0, "proportional_gain": 10.0, "boundary_layer": 10.0},
     "pid": {"kp": 10.0, "ki": 10.0, "kd": (1.0e-4, 1.0)},
@@ -42,6 +45,10 @@ CHATTERING_COST_DEG_PER_V = 10.0
 
 #: Named scenario sets of the robustness campaign: name -> the full matrix (else its test subset).
 SCENARIO_SETS = {"subset": False, "full": True}
+#: Objectives: ``worst``, the worst scenario cost (deg); ``goals``, the worst ratio of a scenario's
+#: cost to its goal bound (:func:`~circhyd_ros.report.robustness.goal_bound_deg`; below 1: every
+#: accuracy goal of issue 14 met on the set).
+OBJECTIVES = {"worst": "deg", "goals": "x goal"}
 
 
 def search_space(law: str) -> dict[str, tuple[float, float]]:
@@ -108,20 +115,53 @@ def scenario_cost(row: Mapping[str, Any]) -> float:
     return min(cost, FAILED_COST_DEG)
 
 
-def objective(rows: Sequence[Mapping[str, Any]]) -> float:
-    """The study's objective: the worst :func:`scenario_cost` over the set (deg)."""
-    return max(scenario_cost(row) for row in rows)
+def objective(rows: Sequence[Mapping[str, Any]], bounds: Mapping[str, float] | None = None) -> float:
+    """The study's objective: the worst :func:`scenario_cost` over the set (deg), or with
+    ``bounds`` (scenario -> goal bound, deg) the worst ratio cost / bound."""
+    if bounds is None:
+        return max(scenario_cost(row) for row in rows)
+    return max(scenario_cost(row) / bounds[row["scenario"]] for row in rows)
+
+
+def goal_bounds(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *, executor=None,
+                jobs: int | None = None) -> dict[str, float]:
+    """Scenario -> the goal bound (deg) of ``law`` there, from the other laws' defaults run on the
+    same scenarios (cached in ``output_dir``/cache like the trials' runs)."""
+    from ..core.control.registry import LAWS
+
+    others = [dataclasses.replace(s, law=o, controller=()) for s in scenarios for o in LAWS if o != law]
+    rows = run_campaign(others, output_dir, executor=executor, jobs=jobs, progress=None)
+    out = {}
+    for s in scenarios:
+        mine = [r for r in rows if r["scenario"] == s.name]
+        bound = goal_bound_deg({"scenario": s.name, "trajectory": s.trajectory, "payload_kg": s.payload_kg,
+                                "nominal": s.nominal}, mine)
+        if bound is None or not bound > 0.0:
+            raise ValueError(f"{s.name}: no goal bound (the other laws' runs: "
+                             f"{', '.join(str(r.get('status')) for r in mine)})")
+        out[s.name] = bound
+    return out
 
 
 def evaluate_gains(law: str, gains: Mapping[str, float], scenarios: Sequence[Scenario], output_dir: str | Path,
-                   *, executor=None, jobs: int | None = None) -> tuple[float, list[dict[str, Any]]]:
-    """(objective, rows) of ``gains`` on ``scenarios``; runs cached in ``output_dir``/cache."""
+                   *, executor=None, jobs: int | None = None,
+                   bounds: Mapping[str, float] | None = None) -> tuple[float, list[dict[str, Any]]]:
+    """(objective, rows) of ``gains`` on ``scenarios``; runs cached in ``output_dir``/cache.
+
+    Gains the law refuses together (e.g. integral_gain >= c1 c2: (11) not Hurwitz) are not run:
+    every scenario's row is 'failed' with the reason."""
+    try:
+        parameter_groups()[law]().updated(dict(gains))
+    except ValueError as exc:
+        rows = [{"scenario": s.name, "law": law, "status": "failed", "note": str(exc)} for s in scenarios]
+        return objective(rows, bounds), rows
     rows = run_campaign(with_gains(scenarios, gains), output_dir, executor=executor, jobs=jobs, progress=None)
-    return objective(rows), rows
+    return objective(rows, bounds), rows
 
 
-def _study_identity(law: str, scenarios: Sequence[Scenario]) -> dict[str, Any]:
-    return {"law": law, "scenarios": [s.name for s in scenarios], "durations": [s.duration for s in scenarios]}
+def _study_identity(law: str, scenarios: Sequence[Scenario], objective_name: str) -> dict[str, Any]:
+    return {"law": law, "scenarios": [s.name for s in scenarios], "durations": [s.duration for s in scenarios],
+            "objective": objective_name}
 
 
 class StudyMismatchError(ValueError):
@@ -130,9 +170,11 @@ class StudyMismatchError(ValueError):
 
 def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *, trials: int, seed: int = 0,
               storage: str | None = None, study_name: str | None = None, executor=None, jobs: int | None = None,
-              progress: Callable[[str], None] | None = print):
+              progress: Callable[[str], None] | None = print, objective_name: str = "worst"):
     """Run (or continue) the study until it holds ``trials`` complete trials; returns it.
 
+    ``objective_name`` is a key of :data:`OBJECTIVES`; ``goals`` first runs the other laws on the
+    set (:func:`goal_bounds`).
     The first trial of a new study is :func:`starting_gains`.  The sampler is
     ``TPESampler(seed=seed + trials already in the study)``: the same command gives the same
     trials, and a resumed study does not replay the random draws it started with.
@@ -143,7 +185,10 @@ def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *
     out.mkdir(parents=True, exist_ok=True)
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     study_name = study_name or f"{law}_tune"
-    identity = _study_identity(law, scenarios)
+    if objective_name not in OBJECTIVES:
+        raise ValueError(f"unknown objective {objective_name!r}; choose from {', '.join(OBJECTIVES)}")
+    unit = OBJECTIVES[objective_name]
+    identity = _study_identity(law, scenarios, objective_name)
     optuna.logging.set_verbosity(optuna.logging.ERROR)   # tune prints its own lines; errors propagate
     existing = optuna.create_study(study_name=study_name, storage=storage, direction="minimize",
                                    load_if_exists=True)
@@ -153,9 +198,9 @@ def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *
             existing.set_user_attr(key, value)
         existing.set_user_attr("identity", identity)
         existing.set_user_attr("seed", seed)
-    elif stored != identity:
+    elif {"objective": "worst", **stored} != identity:     # a study stored before objectives were named
         raise StudyMismatchError(f"study {study_name!r} in {storage} searched law {stored['law']} on "
-                                 f"{', '.join(stored['scenarios'])}; use another --output, --storage or --study-name")
+                                 f"{', '.join(stored['scenarios'])} for objective {stored.get('objective', 'worst')}; use another --output, --storage or --study-name")
     started_with = len(existing.trials)
     study = optuna.load_study(study_name=study_name, storage=storage,
                               sampler=optuna.samplers.TPESampler(seed=seed + started_with))
@@ -176,28 +221,37 @@ def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *
         from .executor import local_executor
 
         executor = local_executor(jobs)
+    bounds: dict[str, float] | None = None
+
+    def cost(row: Mapping[str, Any]) -> float:
+        return scenario_cost(row) / (bounds[row["scenario"]] if bounds else 1.0)
 
     def trial_objective(trial) -> float:
         nonlocal ran
         gains = suggest_gains(trial, law)
         trial.set_user_attr("gains", gains)
-        value, rows = evaluate_gains(law, gains, scenarios, out, executor=executor, jobs=jobs)
-        worst = max(rows, key=scenario_cost)
+        value, rows = evaluate_gains(law, gains, scenarios, out, executor=executor, jobs=jobs, bounds=bounds)
+        worst = max(rows, key=cost)
         for row in rows:
-            trial.set_user_attr(f"cost/{row['scenario']}", scenario_cost(row))
+            trial.set_user_attr(f"cost/{row['scenario']}", cost(row))
             trial.set_user_attr(f"max_abs_error_deg/{row['scenario']}", row.get("max_abs_error_deg"))
         trial.set_user_attr("worst_scenario", worst["scenario"])
         ran += 1
         if progress is not None:
             elapsed = time.perf_counter() - clock
             best = min([value] + [t.value for t in study.trials if t.value is not None])
-            progress(f"[{ran:>{len(str(todo))}}/{todo}] trial {trial.number}: {value:.4g} deg "
-                     f"(worst {worst['scenario']}, {worst.get('status')}), best {best:.4g} deg  "
+            progress(f"[{ran:>{len(str(todo))}}/{todo}] trial {trial.number}: {value:.4g} {unit} "
+                     f"(worst {worst['scenario']}, {worst.get('status')}), best {best:.4g} {unit}  "
                      f"elapsed {elapsed:.0f} s, ETA {elapsed / ran * (todo - ran):.0f} s")
         return value
 
     finished = False
     try:
+        if objective_name == "goals":
+            bounds = goal_bounds(law, scenarios, out, executor=executor, jobs=jobs)
+            study.set_user_attr("goal_bounds_deg", bounds)
+            if progress is not None:
+                progress("tune: goal bounds (deg) " + ", ".join(f"{k} {v:.4g}" for k, v in bounds.items()))
         while complete() < trials:
             study.optimize(trial_objective, n_trials=trials - complete(), catch=(), gc_after_trial=False)
         finished = True
@@ -249,11 +303,12 @@ def write_study(study, output_dir: str | Path, command: str) -> list[Path]:
 
     out = Path(output_dir)
     law = study.user_attrs["law"]
+    unit = OBJECTIVES[study.user_attrs.get("objective", "worst")]
     best = study.best_trial
     first = study.trials[0]
     header = [f"Best gains of the circhyd tune study {study.study_name!r}: trial {best.number} of {len(study.trials)},",
-              f"objective {best.value:.6g} deg (worst case {best.user_attrs.get('worst_scenario')}; "
-              f"the starting gains, trial 0: {first.value:.6g} deg)",
+              f"objective {best.value:.6g} {unit} (worst case {best.user_attrs.get('worst_scenario')}; "
+              f"the starting gains, trial 0: {first.value:.6g} {unit})",
               f"over {', '.join(study.user_attrs['scenarios'])}. Made by: {command}",
               f"Load with: circhyd run --params-file {out / 'best_gains.yaml'}"]
     written = [out / "best_gains.yaml", out / "trials.csv"]

@@ -10,8 +10,8 @@ import pytest
 
 from circhyd_ros.cli.tune import main as tune
 from circhyd_ros.core.closed_loop import simulate
-from circhyd_ros.report.tuning import (FAILED_COST_DEG, SEARCH_SPACE, objective, parameter_file_text, scenario_cost,
-                                       search_space, starting_gains)
+from circhyd_ros.report.tuning import (FAILED_COST_DEG, SEARCH_SPACE, goal_bounds, objective, parameter_file_text,
+                                       scenario_cost, search_space, starting_gains, tuning_scenarios)
 from circhyd_ros.ros.node_params import experiment_from_files
 
 SCENARIO = "paper_sine_0kg"
@@ -75,9 +75,10 @@ def test_the_parameter_file_reproduces_the_reported_figure(study_dirs):
 
 
 def test_the_parameter_file_loads_as_ros_parameters(study_dirs):
-    """rclpy's loader (ros2 param load) reads every gain back; one whose str() has an exponent
-    (below 1e-4) it reads as a string: it re-parses str(value) (rclpy/parameter.py, Jazzy 7.1.6),
+    """rclpy's loader (ros2 param load) reads every gain back; one whose str() YAML 1.1 does not take
+    for a float (3e-05: no '.') it reads as a string: it re-parses str(value) (rclpy/parameter.py, Jazzy 7.1.6),
     as for config/paper_gains.yaml's gamma_1.  --params-file (rcl's parser) reads doubles."""
+    import yaml
     from rclpy.parameter import parameter_dict_from_yaml_file
 
     a, _, _ = study_dirs
@@ -88,7 +89,7 @@ def test_the_parameter_file_loads_as_ros_parameters(study_dirs):
     assert values["law"].string_value == "afsmc"
     for gain in SEARCH_SPACE["afsmc"]:
         value, expected = values[f"afsmc.{gain}"], float(best[gain])
-        if "e" in str(expected):
+        if isinstance(yaml.safe_load(str(expected)), str):    # '3e-05' (YAML 1.1 wants '3.0e-05')
             assert (value.type, value.string_value) == (4, str(expected))   # PARAMETER_STRING
         else:
             assert (value.type, value.double_value) == (3, expected)        # PARAMETER_DOUBLE
@@ -103,6 +104,49 @@ def test_cost_and_objective():
     assert scenario_cost({**ok, "status": "unstable"}) == FAILED_COST_DEG
     assert scenario_cost({**ok, "end_stop": True}) == FAILED_COST_DEG
     assert objective([ok, {**ok, "max_abs_error_deg": 0.5}]) == 0.5
+
+
+def test_goals_objective_is_the_worst_ratio_to_the_goal_bound():
+    ok = {"status": "ok", "end_stop": False, "saturation_percent": 0.0, "chattering_v_per_step": 0.01}
+    rows = [{**ok, "scenario": "a", "max_abs_error_deg": 0.2}, {**ok, "scenario": "b", "max_abs_error_deg": 0.1}]
+    assert objective(rows, {"a": 0.4, "b": 0.05}) == pytest.approx(2.0)
+    assert objective(rows, {"a": 0.1, "b": 0.5}) == pytest.approx(2.0)
+    assert objective(rows, {"a": 0.4, "b": 0.5}) < 1.0            # every goal met
+
+
+def test_goal_bounds_come_from_the_other_laws_runs(tmp_path):
+    scenarios = tuning_scenarios("afsmc", names=["paper_sine_0kg"], duration=0.4)
+    bounds = goal_bounds("afsmc", scenarios, tmp_path, jobs=1)
+    cached = [p.name for p in (tmp_path / "cache").iterdir()]
+    assert sorted(name.split("_")[-2] for name in cached) == ["asmc", "pid", "smc"]
+    import json
+    errs = [json.loads(p.read_text())["max_abs_error_deg"] for p in (tmp_path / "cache").iterdir()]
+    assert bounds == {"paper_sine_0kg": pytest.approx(1.1 * min(errs))}    # a 0.4 s run: no absolute goal
+
+
+def test_gains_the_law_refuses_are_a_failed_trial_not_run(tmp_path):
+    from circhyd_ros.report.tuning import evaluate_gains
+
+    scenarios = tuning_scenarios("afsmc", names=["paper_sine_0kg"], duration=0.4)
+    value, rows = evaluate_gains("afsmc", {"c1": 1000.0, "c2": 10.0, "integral_gain": 1.0e5}, scenarios, tmp_path)
+    assert value == FAILED_COST_DEG and rows[0]["status"] == "failed" and "Hurwitz" in rows[0]["note"]
+    assert not (tmp_path / "cache").exists()
+
+
+def test_widened_search_space_holds_the_remedies_and_stays_valid():
+    space = search_space("afsmc")
+    for remedy in ("integral_gain", "adaptation_filter_hz", "e_modification", "adaptation_dead_zone",
+                   "gamma_1", "gamma_3"):
+        low, high = space[remedy]
+        assert low < starting_gains("afsmc")[remedy] < high
+    assert space["phi_2_initial"] == (0.32, 0.46)      # inside the projection bounds (21)
+
+
+def test_a_goals_study_runs_and_names_its_unit(tmp_path):
+    out = tmp_path / "g"
+    assert tune([*ARGS, "--trials", "2", "--objective", "goals", "--output", str(out)]) == 0
+    assert "x goal" in (out / "best_gains.yaml").read_text()
+    assert tune([*ARGS, "--trials", "3", "--output", str(out)]) == 1     # the stored study's objective is goals
 
 
 def test_parameter_file_floats_read_as_floats():

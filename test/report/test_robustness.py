@@ -8,8 +8,8 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 from circhyd_ros.cli import robustness as cli
-from circhyd_ros.report.robustness import (LAWS, Scenario, goal_failures, run_campaign, run_scenario,
-                                           scenario_matrix, write_campaign)
+from circhyd_ros.report.robustness import (LAWS, Scenario, error_goal_deg, goal_bound_deg, goal_failures,
+                                           run_campaign, run_scenario, scenario_matrix, write_campaign)
 
 
 def test_scenarios_are_small_picklable_data_with_stable_keys():
@@ -59,6 +59,21 @@ def test_goal_failures_name_what_is_missed():
     text = "\n".join(goal_failures(rows))
     assert ">= 0.2 deg" in text and "1.1 x best other" in text and "projection bound for 3.0 s" in text
     assert "pid unstable, at an end stop" in text
+
+
+def test_goal_bound_is_the_tightest_goal_of_the_scenario():
+    sine = {"scenario": "paper_sine_20kg", "trajectory": "paper_sine", "payload_kg": 20.0, "nominal": True}
+    gait = {**sine, "scenario": "gait_1.0s_x1.2_10kg", "trajectory": "gait_1.0s_x1.2", "payload_kg": 10.0}
+    assert error_goal_deg(sine) == 0.2 and error_goal_deg(gait) == 0.3
+    assert error_goal_deg({**gait, "payload_kg": 20.0}) is None and error_goal_deg({**sine, "nominal": False}) is None
+    others = [{"law": "pid", "max_abs_error_deg": 0.05}, {"law": "smc", "max_abs_error_deg": 0.7},
+              {"law": "asmc", "max_abs_error_deg": float("nan")}]
+    assert goal_bound_deg(sine, others) == pytest.approx(0.055)           # 1.1 x PID's
+    assert goal_bound_deg(gait, [{"law": "pid", "max_abs_error_deg": 1.0}]) == 0.3   # the absolute goal
+    assert goal_bound_deg({**gait, "nominal": False}, [{"law": "smc", "max_abs_error_deg": 1.0}]) == 1.0  # ahead of SMC
+    assert goal_bound_deg({**gait, "nominal": False, "payload_kg": 0.0},
+                          [{"law": "smc", "max_abs_error_deg": 1.0}]) == pytest.approx(1.1)
+    assert goal_bound_deg({**gait, "nominal": False}, []) is None
 
 
 def test_cli_rejects_unknown_law(capsys):
