@@ -40,6 +40,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--objective", choices=list(OBJECTIVES), default="worst",
                         help="worst: the worst scenario cost (deg); goals: the worst ratio of cost to the "
                              "scenario's goal bound (issue 14: absolute goal, 1.1 x the best other law's default)")
+    parser.add_argument("--start", type=Path, default=None, metavar="PARAMS_FILE",
+                        help="a parameter file (e.g. an earlier study's best_gains.yaml) whose gains are the first "
+                             "trial (default: the law's defaults); the search space stays around the defaults")
     parser.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler")
     add_engine_argument(parser)
     parser.add_argument("--storage", default=None, metavar="URL",
@@ -64,13 +67,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from circhyd_ros.report.cluster import SchedulerError, campaign_executor
     from circhyd_ros.report.tuning import (OBJECTIVES, SCENARIO_SETS, StudyMismatchError, run_study,
-                                           tuning_scenarios, write_study)
+                                           starting_gains, tuning_scenarios, write_study)
 
     names = [] if args.scenarios in SCENARIO_SETS else [n for n in args.scenarios.split(",") if n]
     try:
         scenarios = tuning_scenarios(args.law, args.scenarios if not names else "subset", names, args.duration)
         scenarios = [dataclasses.replace(s, engine=args.engine) for s in scenarios]
-    except ValueError as exc:
+        start = None
+        if args.start is not None:
+            from circhyd_ros.ros.node_params import experiment_from_files
+
+            start = starting_gains(args.law, experiment_from_files([args.start], law=args.law).controller_params)
+    except (ValueError, OSError) as exc:
         print(f"tune: {exc}", file=sys.stderr)
         return 2
     progress = None if args.quiet else (lambda line: print(line, flush=True))
@@ -80,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         with campaign_executor(args.scheduler) as executor:
             study = run_study(args.law, scenarios, args.output, trials=args.trials, seed=args.seed,
                               storage=args.storage, study_name=args.study_name, executor=executor,
-                              jobs=args.jobs, progress=progress, objective_name=args.objective)
+                              jobs=args.jobs, progress=progress, objective_name=args.objective,
+                              start=start)
         written = write_study(study, args.output, command.strip())
     except KeyboardInterrupt:
         print("tune: interrupted (the study and the finished runs are stored; run again to continue)",

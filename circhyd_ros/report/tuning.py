@@ -68,10 +68,11 @@ def search_space(law: str) -> dict[str, tuple[float, float]]:
     return out
 
 
-def starting_gains(law: str) -> dict[str, float]:
-    """The searched gains at their defaults (the study's first trial)."""
-    defaults = parameter_groups()[law]()
-    return {name: float(getattr(defaults, name)) for name in SEARCH_SPACE[law]}
+def starting_gains(law: str, params: Any = None) -> dict[str, float]:
+    """The searched gains of ``params`` (the law's parameter group; default: its defaults), the
+    study's first trial."""
+    params = parameter_groups()[law]() if params is None else params
+    return {name: float(getattr(params, name)) for name in SEARCH_SPACE[law]}
 
 
 def suggest_gains(trial, law: str) -> dict[str, float]:
@@ -170,11 +171,12 @@ class StudyMismatchError(ValueError):
 
 def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *, trials: int, seed: int = 0,
               storage: str | None = None, study_name: str | None = None, executor=None, jobs: int | None = None,
-              progress: Callable[[str], None] | None = print, objective_name: str = "worst"):
+              progress: Callable[[str], None] | None = print, objective_name: str = "worst",
+              start: Mapping[str, float] | None = None):
     """Run (or continue) the study until it holds ``trials`` complete trials; returns it.
 
     ``objective_name`` is a key of :data:`OBJECTIVES`; ``goals`` first runs the other laws on the
-    set (:func:`goal_bounds`).
+    set (:func:`goal_bounds`).  ``start``: the first trial's gains (default :func:`starting_gains`).
     The first trial of a new study is :func:`starting_gains`.  The sampler is
     ``TPESampler(seed=seed + trials already in the study)``: the same command gives the same
     trials, and a resumed study does not replay the random draws it started with.
@@ -205,7 +207,7 @@ def run_study(law: str, scenarios: Sequence[Scenario], output_dir: str | Path, *
     study = optuna.load_study(study_name=study_name, storage=storage,
                               sampler=optuna.samplers.TPESampler(seed=seed + started_with))
     if started_with == 0:
-        study.enqueue_trial(starting_gains(law))
+        study.enqueue_trial(dict(start) if start is not None else starting_gains(law))
 
     def complete() -> int:
         return sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)

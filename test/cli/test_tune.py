@@ -19,6 +19,17 @@ ARGS = ["--law", "afsmc", "--scenarios", f"{SCENARIO},gait_1.0s_10kg", "--durati
         "--seed", "7", "--quiet"]
 
 
+def _accepted(gains) -> bool:
+    """The law takes these gains together (else the trial is failed without a run)."""
+    from circhyd_ros.core.control.afsmc import AfsmcParameters
+
+    try:
+        AfsmcParameters().updated(gains)
+    except ValueError:
+        return False
+    return True
+
+
 def _trials(out):
     with open(out / "trials.csv", newline="") as f:
         return list(csv.DictReader(f))
@@ -149,6 +160,16 @@ def test_a_goals_study_runs_and_names_its_unit(tmp_path):
     assert tune([*ARGS, "--trials", "3", "--output", str(out)]) == 1     # the stored study's objective is goals
 
 
+def test_start_takes_the_first_trial_from_a_parameter_file(study_dirs, tmp_path):
+    a, _, _ = study_dirs
+    best = min(_trials(a), key=lambda r: float(r["value"]))
+    out = tmp_path / "s"
+    assert tune([*ARGS, "--trials", "1", "--start", str(a / "best_gains.yaml"), "--output", str(out)]) == 0
+    [first] = _trials(out)
+    assert {g: float(first[g]) for g in SEARCH_SPACE["afsmc"]} == {g: float(best[g]) for g in SEARCH_SPACE["afsmc"]}
+    assert first["value"] == best["value"]
+
+
 def test_parameter_file_floats_read_as_floats():
     import yaml
 
@@ -162,6 +183,7 @@ def test_parameter_file_floats_read_as_floats():
     (["--scenarios", "nowhere"], "unknown scenario(s) nowhere"),
     (["--scheduler", "localhost:8786"], "expected tcp://HOST:PORT"),
     (["--law", "bang_bang"], "invalid choice"),
+    (["--start", "/nonexistent/gains.yaml"], "does not exist"),
 ])
 def test_bad_input_is_one_line(args, message, tmp_path):
     result = subprocess.run([sys.executable, "-m", "circhyd_ros.cli.main", "tune", *args, "--output", str(tmp_path)],
@@ -177,6 +199,7 @@ def test_the_fast_engine_gives_the_same_study(study_dirs, tmp_path, monkeypatch)
     real = fast_core.simulate_fast
     monkeypatch.setattr(fast_core, "simulate_fast", lambda *args, **kw: calls.append(1) or real(*args, **kw))
     assert tune([*ARGS, "--trials", "4", "--engine", "fast", "--output", str(tmp_path)]) == 0
-    assert len(calls) == 4 * 2                 # every run of the 4 trials x 2 scenarios on the compiled core
     core, fast = _trials(a), _trials(tmp_path)
+    run = [r for r in fast if _accepted({g: float(r[g]) for g in SEARCH_SPACE["afsmc"]})]
+    assert run and len(calls) == 2 * len(run)   # every run of the trials the law accepts x 2 scenarios, compiled
     assert [r["value"] for r in fast] == [r["value"] for r in core]
