@@ -152,30 +152,30 @@
       e_modification: 0.001  # e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; 0 gives (19) as printed [s/rad]
       proportional_gain: 0.0006  # Proportional gain k_s of the approaching term (15) [V*s^2/rad]
     afsmc:
-      c1: 37000.0  # Sliding surface (11) coefficient c_1 [1/s^2]
-      c2: 105.0  # Sliding surface (11) coefficient c_2 [1/s]
-      integral_gain: 200000.0  # c_0 of an integral term c_0 int(e_1) dt added to the sliding surface (11) (frozen while the valve is clamped); needs c_0 < c_1 c_2 (Hurwitz). 0 gives (11) as printed [1/s^3]
+      c1: 23900.0  # Sliding surface (11) coefficient c_1 [1/s^2]
+      c2: 86.7  # Sliding surface (11) coefficient c_2 [1/s]
+      integral_gain: 28000.0  # c_0 of an integral term c_0 int(e_1) dt added to the sliding surface (11) (frozen while the valve is clamped); needs c_0 < c_1 c_2 (Hurwitz). 0 gives (11) as printed [1/s^3]
       desired_compensation: false  # Desired compensation (Sadegh and Horowitz): phi_2, phi_3 of (14) multiply dtheta_d, d2theta_d instead of x2, x3, and the adaptation (19) uses the regressor (d3theta_d, dtheta_d, d2theta_d), free of the sensor noise x2, x3 carry. false gives (14), (19) as printed
       switching_gain: 0.0025  # Switching gain eta_s of (15); must exceed the bound D of d_t [V]
-      boundary_layer: 34.0  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
+      boundary_layer: 10.9  # Boundary layer thickness sigma of (24); 0 gives sgn(s) of (15) [rad/s^2]
       phi_1_initial: 1.1e-06  # phi_1 of (9) used by (14) (the estimate at start when adaptive; Table 3: 1.1e-6) [V*s^3/rad]
       phi_2_initial: 0.34  # phi_2 of (9) used by (14) (the estimate at start when adaptive; Table 3: 0.37) [V*s/rad]
       phi_3_initial: 0.00048  # phi_3 of (9) used by (14) (the estimate at start when adaptive); Table 2 implies 4.8e-4, Table 3 prints 9.6e-3 [V*s^2/rad]
-      gamma_1: 1.0e-11  # Adaptation rate gamma_1 of (19)
-      gamma_2: 3.0e-05  # Adaptation rate gamma_2 of (19)
-      gamma_3: 2.3e-11  # Adaptation rate gamma_3 of (19)
+      gamma_1: 2.14e-11  # Adaptation rate gamma_1 of (19)
+      gamma_2: 0.000626  # Adaptation rate gamma_2 of (19)
+      gamma_3: 2.98e-10  # Adaptation rate gamma_3 of (19)
       phi_1_min: 5.3e-07  # Projection (21) lower bound of phi_1 [V*s^3/rad]
       phi_1_max: 2.9e-05  # Projection (21) upper bound of phi_1 [V*s^3/rad]
       phi_2_min: 0.32  # Projection (21) lower bound of phi_2 [V*s/rad]
       phi_2_max: 0.46  # Projection (21) upper bound of phi_2 [V*s/rad]
       phi_3_min: 0.00029  # Projection (21) lower bound of phi_3 [V*s^2/rad]
       phi_3_max: 0.0078  # Projection (21) upper bound of phi_3 [V*s^2/rad]
-      adaptation_dead_zone: 100.0  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
-      adaptation_filter_hz: 50.0  # Cut-off of one first-order low-pass applied alike to s and the regressors of (19) before their product, so that the sensor noise both carry (through e3) does not bias phi_hat; 0 = (19) as printed [Hz]
+      adaptation_dead_zone: 35.8  # Adapt on s_delta = s - delta sat(s/delta) instead of s (Slotine's boundary-layer dead zone): sensor noise in e3 enters both s and the phi_1 regressor, so (19) on s alone drifts phi_hat (bias ~ c2 <e3 noise^2>); 0 gives the paper's law exactly [rad/s^2]
+      adaptation_filter_hz: 17.1  # Cut-off of one first-order low-pass applied alike to s and the regressors of (19) before their product, so that the sensor noise both carry (through e3) does not bias phi_hat; 0 = (19) as printed [Hz]
       sigma_modification: 0.0  # sigma-modification (Ioannou): leakage -sigma (phi_hat - phi(0)) added to (19), bounding phi_hat without persistent excitation; 0 gives (19) as printed [1/s]
-      e_modification: 0.001  # e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; 0 gives (19) as printed [s/rad]
+      e_modification: 0.000355  # e-modification (Narendra): leakage -nu |s| (phi_hat - phi(0)) added to (19), vanishing with s; 0 gives (19) as printed [s/rad]
       sliding_surface_scale: 150.0  # s that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^2]
       sliding_rate_scale: 30000.0  # ds/dt that maps to 1 on the normalized fuzzy input axis (Fig. 3) [rad/s^3]
-      gain_min: 0.00035  # k_fs for the output singleton ZO (Fig. 4: normalized 0) [V*s^2/rad]
-      gain_max: 0.00086  # k_fs for the output singleton VB (Fig. 4: normalized 1) [V*s^2/rad]
+      gain_min: 0.001  # k_fs for the output singleton ZO (Fig. 4: normalized 0) [V*s^2/rad]
+      gain_max: 0.00117  # k_fs for the output singleton VB (Fig. 4: normalized 1) [V*s^2/rad]
       sliding_rate_time_constant: 0.002  # Low-pass time constant on the backward difference giving ds/dt [s]

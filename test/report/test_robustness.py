@@ -88,10 +88,11 @@ def subset_rows(tmp_path_factory):
 
 
 def test_subset_meets_the_goals(subset_rows):
-    """No law saturates, diverges or reaches an end stop; AFSMC meets its accuracy goals on the
-    paper's sine with 0 and 20 kg, is ahead of SMC with payload, and its estimates never rest on
-    a projection bound.  (Within 10 % of the best law is not met on the paper's sine: PID is
-    ahead there, docs/robustness.md.)"""
+    """No law saturates, diverges or reaches an end stop; AFSMC meets issue 14's accuracy goals:
+    < 0.2 deg on the paper's sine with 0 and 20 kg, < 0.3 deg on the 1.0 s stride with 10 kg,
+    ahead of SMC with payload, within 10 % of the best other law on the stride, and its estimates
+    never rest on a projection bound for more than 1 s.  (Within 10 % of the best law is not met
+    on the paper's sine: PID 0.054-0.059 deg there, AFSMC 0.065-0.066, docs/robustness.md.)"""
     by = {(r["scenario"], r["law"]): r for r in subset_rows}
     for r in subset_rows:
         assert r["status"] == "ok" and not r["end_stop"] and r["saturation_percent"] == 0.0, r
@@ -102,6 +103,7 @@ def test_subset_meets_the_goals(subset_rows):
         assert afsmc["max_abs_error_deg"] < by[(name, "smc")]["max_abs_error_deg"]
         assert afsmc["at_bound_longest_s"] <= 1.0
     gait = by[("gait_1.0s_10kg", "afsmc")]["max_abs_error_deg"]
+    assert gait < 0.3
     assert gait <= 1.1 * min(by[("gait_1.0s_10kg", law)]["max_abs_error_deg"] for law in LAWS if law != "afsmc")
 
 

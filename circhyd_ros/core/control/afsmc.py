@@ -6,21 +6,33 @@ from dataclasses import dataclass
 
 from ..fuzzy import normalized_gain
 from ..params import quantity, redefault
-from .sliding_mode import AdaptiveParameters, SlidingModeController
+from .sliding_mode import AdaptiveParameters, SlidingModeController, SlidingModeParameters
 
 
 @dataclass(frozen=True)
 class AfsmcParameters(AdaptiveParameters):
-    """AFSMC (25): adaptive law plus the fuzzy proportional gain k_fs of (22), Table 1."""
+    """AFSMC (25): adaptive law plus the fuzzy proportional gain k_fs of (22), Table 1.
 
-    integral_gain: float = redefault(AdaptiveParameters, "integral_gain", 2.0e5)
+    The defaults below and gain_min, gain_max are a tune study's best trial (docs/tuning.md,
+    "The study that gave the defaults"), rounded to 3 digits; phi_2(0) is kept at 0.34."""
+
+    c1: float = redefault(SlidingModeParameters, "c1", 2.39e4)
+    c2: float = redefault(SlidingModeParameters, "c2", 86.7)
+    boundary_layer: float = redefault(SlidingModeParameters, "boundary_layer", 10.9)
+    integral_gain: float = redefault(AdaptiveParameters, "integral_gain", 2.8e4)
+    gamma_1: float = redefault(AdaptiveParameters, "gamma_1", 2.14e-11)
+    gamma_2: float = redefault(AdaptiveParameters, "gamma_2", 6.26e-4)
+    gamma_3: float = redefault(AdaptiveParameters, "gamma_3", 2.98e-10)
+    adaptation_dead_zone: float = redefault(AdaptiveParameters, "adaptation_dead_zone", 35.8)
+    adaptation_filter_hz: float = redefault(AdaptiveParameters, "adaptation_filter_hz", 17.1)
+    e_modification: float = redefault(AdaptiveParameters, "e_modification", 3.55e-4)
     sliding_surface_scale: float = quantity(
         150.0, "s that maps to 1 on the normalized fuzzy input axis (Fig. 3)", "rad/s^2", 1.0e-9, 1.0e9)
     sliding_rate_scale: float = quantity(
         3.0e4, "ds/dt that maps to 1 on the normalized fuzzy input axis (Fig. 3)", "rad/s^3", 1.0e-9, 1.0e12)
-    gain_min: float = quantity(3.5e-4, "k_fs for the output singleton ZO (Fig. 4: normalized 0)",
+    gain_min: float = quantity(1.0e-3, "k_fs for the output singleton ZO (Fig. 4: normalized 0)",
                                "V*s^2/rad", 0.0, 1.0)
-    gain_max: float = quantity(8.6e-4, "k_fs for the output singleton VB (Fig. 4: normalized 1)",
+    gain_max: float = quantity(1.17e-3, "k_fs for the output singleton VB (Fig. 4: normalized 1)",
                                "V*s^2/rad", 0.0, 1.0)
     sliding_rate_time_constant: float = quantity(
         2.0e-3, "Low-pass time constant on the backward difference giving ds/dt", "s", 0.0, 1.0)
