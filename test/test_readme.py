@@ -101,4 +101,6 @@ def test_the_live_retune_snippet_sets_a_gain_on_a_running_controller(tmp_path):
     finally:
         controller.send_signal(2)
         log, _ = controller.communicate(timeout=30)
-    assert "parameter afsmc.c1: 37000.0 -> 37400.0" in log, log
+    from circhyd_ros.core.control.afsmc import AfsmcParameters
+
+    assert f"parameter afsmc.c1: {AfsmcParameters().c1} -> 37400.0" in log, log
