@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from circhyd_ros.cli.tune import main as tune
+from circhyd_ros.core.control.registry import LAWS
 from circhyd_ros.core.closed_loop import simulate
 from circhyd_ros.report.tuning import (FAILED_COST_DEG, SEARCH_SPACE, goal_bounds, objective, parameter_file_text,
                                        scenario_cost, search_space, starting_gains, tuning_scenarios)
@@ -129,7 +130,7 @@ def test_goal_bounds_come_from_the_other_laws_runs(tmp_path):
     scenarios = tuning_scenarios("afsmc", names=["paper_sine_0kg"], duration=0.4)
     bounds = goal_bounds("afsmc", scenarios, tmp_path, jobs=1)
     cached = [p.name for p in (tmp_path / "cache").iterdir()]
-    assert sorted(name.split("_")[-2] for name in cached) == ["asmc", "pid", "smc"]
+    assert sorted(name.split("_")[-2] for name in cached) == sorted(set(LAWS) - {"afsmc"})   # the other laws
     import json
     errs = [json.loads(p.read_text())["max_abs_error_deg"] for p in (tmp_path / "cache").iterdir()]
     assert bounds == {"paper_sine_0kg": pytest.approx(1.1 * min(errs))}    # a 0.4 s run: no absolute goal
