@@ -8,8 +8,8 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 from circhyd_ros.cli import robustness as cli
-from circhyd_ros.report.robustness import (LAWS, Scenario, goal_failures, run_campaign, run_scenario,
-                                           scenario_matrix, write_campaign)
+from circhyd_ros.report.robustness import (LAWS, Scenario, error_goal_deg, goal_bound_deg, goal_failures,
+                                           run_campaign, run_scenario, scenario_matrix, write_campaign)
 
 
 def test_scenarios_are_small_picklable_data_with_stable_keys():
@@ -61,6 +61,21 @@ def test_goal_failures_name_what_is_missed():
     assert "pid unstable, at an end stop" in text
 
 
+def test_goal_bound_is_the_tightest_goal_of_the_scenario():
+    sine = {"scenario": "paper_sine_20kg", "trajectory": "paper_sine", "payload_kg": 20.0, "nominal": True}
+    gait = {**sine, "scenario": "gait_1.0s_x1.2_10kg", "trajectory": "gait_1.0s_x1.2", "payload_kg": 10.0}
+    assert error_goal_deg(sine) == 0.2 and error_goal_deg(gait) == 0.3
+    assert error_goal_deg({**gait, "payload_kg": 20.0}) is None and error_goal_deg({**sine, "nominal": False}) is None
+    others = [{"law": "pid", "max_abs_error_deg": 0.05}, {"law": "smc", "max_abs_error_deg": 0.7},
+              {"law": "asmc", "max_abs_error_deg": float("nan")}]
+    assert goal_bound_deg(sine, others) == pytest.approx(0.055)           # 1.1 x PID's
+    assert goal_bound_deg(gait, [{"law": "pid", "max_abs_error_deg": 1.0}]) == 0.3   # the absolute goal
+    assert goal_bound_deg({**gait, "nominal": False}, [{"law": "smc", "max_abs_error_deg": 1.0}]) == 1.0  # ahead of SMC
+    assert goal_bound_deg({**gait, "nominal": False, "payload_kg": 0.0},
+                          [{"law": "smc", "max_abs_error_deg": 1.0}]) == pytest.approx(1.1)
+    assert goal_bound_deg({**gait, "nominal": False}, []) is None
+
+
 def test_cli_rejects_unknown_law(capsys):
     assert cli.main(["--laws", "lqr", "--output", "/nonexistent/x"]) == 2
     assert "unknown controller law" in capsys.readouterr().err
@@ -73,10 +88,11 @@ def subset_rows(tmp_path_factory):
 
 
 def test_subset_meets_the_goals(subset_rows):
-    """No law saturates, diverges or reaches an end stop; AFSMC meets its accuracy goals on the
-    paper's sine with 0 and 20 kg, is ahead of SMC with payload, and its estimates never rest on
-    a projection bound.  (Within 10 % of the best law is not met on the paper's sine: PID is
-    ahead there, docs/robustness.md.)"""
+    """No law saturates, diverges or reaches an end stop; AFSMC meets issue 14's accuracy goals:
+    < 0.2 deg on the paper's sine with 0 and 20 kg, < 0.3 deg on the 1.0 s stride with 10 kg,
+    ahead of SMC with payload, within 10 % of the best other law on the stride, and its estimates
+    never rest on a projection bound for more than 1 s.  (Within 10 % of the best law is not met
+    on the paper's sine: PID 0.054-0.059 deg there, AFSMC 0.065-0.066, docs/robustness.md.)"""
     by = {(r["scenario"], r["law"]): r for r in subset_rows}
     for r in subset_rows:
         assert r["status"] == "ok" and not r["end_stop"] and r["saturation_percent"] == 0.0, r
@@ -87,6 +103,7 @@ def test_subset_meets_the_goals(subset_rows):
         assert afsmc["max_abs_error_deg"] < by[(name, "smc")]["max_abs_error_deg"]
         assert afsmc["at_bound_longest_s"] <= 1.0
     gait = by[("gait_1.0s_10kg", "afsmc")]["max_abs_error_deg"]
+    assert gait < 0.3
     assert gait <= 1.1 * min(by[("gait_1.0s_10kg", law)]["max_abs_error_deg"] for law in LAWS if law != "afsmc")
 
 
