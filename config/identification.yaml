@@ -10,10 +10,23 @@
 # gravity would otherwise bias phi_hat_3).  On the model (9) each phi_hat comes within 20 % of
 # the truth within 20 s; on the nonlinear plant (1)-(8) phi_hat goes where (9) fits that plant
 # best, which is not Table 2's linearization, and the tracking is worse without payload: keep it
-# for identification, not for control.
+# for identification, not for control.  The file sets every gain the identification was
+# measured with (the sliding surface, the fuzzy gain and the robust-adaptation terms), so that
+# it does not depend on the tracking defaults, which come from a tune study (docs/tuning.md).
 /**/controller:
   ros__parameters:
     afsmc:
       composite_gain: 2.0e7
+      gamma_1: 1.0e-11
+      gamma_2: 3.0e-5
       gamma_3: 2.3e-9
       prediction_disturbance_gain: 3.0e-6
+      c1: 37000.0
+      c2: 105.0
+      boundary_layer: 34.0
+      integral_gain: 200000.0
+      gain_min: 0.00035
+      gain_max: 0.00086
+      adaptation_dead_zone: 100.0
+      adaptation_filter_hz: 50.0
+      e_modification: 0.001
