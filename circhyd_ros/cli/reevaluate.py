@@ -41,7 +41,7 @@ from circhyd_ros.core.control.step import DIAGNOSTIC_FIELDS, control_step
 from circhyd_ros.core.differentiators import make_differentiator
 from circhyd_ros.core.metrics import tracking_metrics
 from circhyd_ros.core.params import ParameterError
-from circhyd_ros.core.reference import trajectory_from_params
+from circhyd_ros.core.reference import JoinedReference
 from circhyd_ros.report.series import REEVALUATED
 from circhyd_ros.ros.node_params import experiment_from_files
 from circhyd_ros.topics import CONTROLLER_DIAGNOSTICS, GROUND_TRUTH, MEASURED_JOINT_STATES, VALVE_COMMAND
@@ -125,7 +125,7 @@ def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: st
     period_ns = int(round(T * 1e9))
     estimator = make_differentiator(T, config.filter)
     controller = make_controller(config.law, config.controller_params, T, config.plant.valve_limit)
-    trajectory = trajectory_from_params(config.reference)
+    reference = JoinedReference.from_params(config.reference)
     origin = samples[0][0]
     n = len(samples)
     t = np.empty(n)
@@ -136,7 +136,10 @@ def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: st
     limit = config.plant.valve_limit
     for k, (stamp, _, value) in enumerate(samples):
         tk = round((stamp - origin) / period_ns) * T
-        sample = control_step(controller, estimator.update(value), trajectory.sample(tk))
+        estimate = estimator.update(value)
+        if k == 0:                     # the controller node joins the joint at its first estimate
+            reference.join(tk, estimate.angle, estimate.velocity, estimate.acceleration)
+        sample = control_step(controller, estimate, reference.sample(tk))
         t[k], y[k], ref[k], u[k] = tk, value, sample.reference.angle, sample.command
         diags.append(sample.diagnostics_row(*divmod(stamp, 1_000_000_000)))
     # The recorded answer to sample k is the k-th command (the plant matches them by order).

@@ -1,9 +1,10 @@
 """Deterministic closed loop at the sample rate: plant, sensor, filter, controller (Sec. IV setup).
 
 At each sample t_k the sensor reads the true angle, the filter gives x1, x2, x3, the control step
-(:func:`~circhyd_ros.core.control.step.control_step`, as in the controller node) computes u_k,
-and u_k acts on the valve from t_k + computation_delay (a sub-step boundary) until the next
-command: the same timing the ROS graph has in lock-step.
+(:func:`~circhyd_ros.core.control.step.control_step`, as in the controller node) computes u_k
+on the reference the node tracks (:class:`~circhyd_ros.core.reference.JoinedReference`, joined
+at the first estimate), and u_k acts on the valve from t_k + computation_delay (a sub-step
+boundary) until the next command: the same timing the ROS graph has in lock-step.
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from .metrics import evaluation_start, tracking_metrics
 from .params import (FilterParameters, ParameterGroup, PlantParameters, ReferenceParameters,
                      SensorParameters, TimingParameters)
 from .plant import NonlinearPlant, ReducedPlant, generalized_parameters
-from .reference import trajectory_from_params
+from .reference import JoinedReference
 from .sensor import AngleSensor
 
 
@@ -98,7 +99,7 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
     plant = build_plant(config)
     sensor = AngleSensor(config.sensor)
     estimator = make_differentiator(T, config.filter)
-    trajectory = trajectory_from_params(config.reference)
+    reference = JoinedReference.from_params(config.reference)
     if controller is None:
         controller = make_controller(config.law, config.controller_params, T, config.plant.valve_limit)
     n = config.samples
@@ -114,7 +115,9 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
             angle, velocity, accel = plant.states
         y = sensor.read(angle)
         est = estimator.update(y)
-        sample = control_step(controller, est, trajectory.sample(t))
+        if k == 0:           # the controller joins the joint where it starts (a no-op on theta_d(0))
+            reference.join(t, est.angle, est.velocity, est.acceleration)
+        sample = control_step(controller, est, reference.sample(t))
         if sample.law_non_finite:
             raise ValueError(f"valve command must be finite (got {sample.output.command!r})")
         r = (t, angle, velocity, accel, y, est.angle, est.velocity, est.acceleration,

@@ -406,6 +406,17 @@ class ReferenceParameters(ParameterGroup):
     sines_amplitudes_deg: list = elements_like(amplitude_deg, [10.0, 5.0], "sines: amplitudes")
     sines_frequencies_hz: list = elements_like(frequency_hz, [0.2, 0.7], "sines: frequencies")
     sines_phases: list = quantity([0.0, 0.0], "sines: phases", "rad")
+    rejoin_time: float = quantity(
+        0.5, "Rejoin: when the controller starts, or resumes after a fault, with its estimate more than "
+        "rejoin_threshold_deg off theta_d, the reference it tracks (and publishes) starts at the estimate "
+        "(angle, velocity, acceleration) and blends into theta_d over this time (7th-order polynomial, "
+        "smooth to jerk), or longer as rejoin_velocity requires; 0 = off (the joint is pulled back at once)",
+        "s", 0.0, 10.0)
+    rejoin_velocity: float = quantity(
+        1.0, "Rejoin: the fading of the angle offset is stretched so that its speed peaks at most at this",
+        "rad/s", 0.01, 100.0)
+    rejoin_threshold_deg: float = quantity(
+        1.0, "Rejoin: an estimate within this of theta_d is joined directly (no blend)", "deg", 0.0, 60.0)
 
     def cross_field_problems(self) -> list[str]:
         n = {len(self.sines_amplitudes_deg), len(self.sines_frequencies_hz), len(self.sines_phases)}

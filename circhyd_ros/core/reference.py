@@ -133,3 +133,80 @@ def trajectory_from_params(p: ReferenceParameters) -> Trajectory:
         return SumOfSines([a * DEG for a in p.sines_amplitudes_deg], list(p.sines_frequencies_hz),
                           list(p.sines_phases), off)
     raise ValueError(f"unknown trajectory kind {p.kind!r}")
+
+
+#: Peak of d/dtau of the 7th-order smooth step s(tau) above (at tau = 1/2): 35/16.
+SMOOTH_STEP_PEAK_SLOPE = 35.0 / 16.0
+
+
+class JoinedReference:
+    """theta_d as a controller tracks it: joined where the joint is (after a start or a fault).
+
+    :meth:`join` with the estimate (x1, x2, x3) at time t0 more than ``threshold`` (rad) off
+    theta_d(t0) starts a blend r(t) = theta_d(t) + e(tau), tau = (t - t0) / T, where the offset
+    e(tau) = (1 - tau)^4 p(tau), p cubic, starts at (x1 - theta_d, x2 - dtheta_d, x3 - ddtheta_d)
+    (its jerk at 0) and vanishes with its first three derivatives at tau = 1: r starts at the
+    joint's state, never steps, and reaches theta_d C3-smoothly.  T = max(``duration``,
+    35/16 |x1 - theta_d| / ``velocity``), so the angle offset fades at most at ``velocity``.
+    Otherwise (and with ``duration`` 0) :meth:`sample` is theta_d.
+    """
+
+    def __init__(self, trajectory: Trajectory, duration: float, velocity: float, threshold: float):
+        self.trajectory = trajectory
+        self.duration, self.velocity, self.threshold = float(duration), float(velocity), float(threshold)
+        self._t0 = self._T = 0.0
+        self._coeffs: list[float] | None = None      # e(tau), ascending powers, while blending
+        self.joins = 0
+
+    @classmethod
+    def from_params(cls, p: ReferenceParameters) -> "JoinedReference":
+        """The trajectory ``p`` names, with its ``rejoin_*`` parameters."""
+        return cls(trajectory_from_params(p), p.rejoin_time, p.rejoin_velocity, p.rejoin_threshold_deg * DEG)
+
+    @property
+    def blending(self) -> bool:
+        return self._coeffs is not None
+
+    def join(self, t0: float, angle: float, velocity: float, acceleration: float) -> bool:
+        """Join the joint's estimated state at ``t0``; whether a blend started."""
+        self._coeffs = None
+        ref = self.trajectory.sample(t0)
+        d0 = angle - ref.angle
+        if self.duration <= 0.0 or abs(d0) <= self.threshold:
+            return False
+        T = max(self.duration, SMOOTH_STEP_PEAK_SLOPE * abs(d0) / self.velocity)
+        e0, e1, e2 = d0, (velocity - ref.velocity) * T, 0.5 * (acceleration - ref.acceleration) * T * T
+        # p = e(tau) (1 - tau)^-4 to third order: (1 - tau)^-4 = 1 + 4 tau + 10 tau^2 + 20 tau^3 + ...
+        p = (e0, e1 + 4.0 * e0, e2 + 4.0 * e1 + 10.0 * e0, 4.0 * e2 + 10.0 * e1 + 20.0 * e0)
+        quartic = (1.0, -4.0, 6.0, -4.0, 1.0)
+        coeffs = [0.0] * 8
+        for i, a in enumerate(p):
+            for j, b in enumerate(quartic):
+                coeffs[i + j] += a * b
+        self._t0, self._T, self._coeffs = t0, T, coeffs
+        self.joins += 1
+        return True
+
+    def cancel(self) -> None:
+        """No blend: theta_d from now on."""
+        self._coeffs = None
+
+    def sample(self, t: float) -> ReferenceSample:
+        ref = self.trajectory.sample(t)
+        if self._coeffs is None:
+            return ref
+        tau = (t - self._t0) / self._T
+        if tau >= 1.0:
+            self._coeffs = None
+            return ref
+        tau = max(tau, 0.0)
+        c = self._coeffs
+        d = [0.0, 0.0, 0.0, 0.0]                 # e and its first three tau-derivatives (Horner)
+        for n in range(7, -1, -1):
+            d[3] = d[3] * tau + d[2]
+            d[2] = d[2] * tau + d[1]
+            d[1] = d[1] * tau + d[0]
+            d[0] = d[0] * tau + c[n]
+        T = self._T
+        return ReferenceSample(ref.angle + d[0], ref.velocity + d[1] / T, ref.acceleration + 2.0 * d[2] / T ** 2,
+                               ref.jerk + 6.0 * d[3] / T ** 3)

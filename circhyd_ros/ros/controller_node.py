@@ -2,7 +2,8 @@
 
 Each ``joint_states`` estimate (x1, x2, x3) is checked (shape, finiteness, plausibility against
 limits derived from the plant, its stamp against the node's clock and the last one), the
-reference is sampled at t = k * sample_period, k from the stamp, and one
+reference is sampled at t = k * sample_period, k from the stamp (joined where the joint is at the
+first estimate and after a fault: :class:`~circhyd_ros.core.reference.JoinedReference`), and one
 :func:`~circhyd_ros.core.control.step.control_step` gives the command: ``valve_command``
 (always finite, within ``plant.valve_limit``), then ``reference`` and ``controller/diagnostics``.
 An estimate watchdog nulls the valve when estimates stop; after a fault the law re-engages over
@@ -26,7 +27,7 @@ from ..core.control.registry import make_controller
 from ..core.control.step import control_step
 from ..core.differentiators import StateEstimate
 from ..core.params import ReferenceParameters, TimingParameters, ValveLimitParameters
-from ..core.reference import trajectory_from_params
+from ..core.reference import JoinedReference
 from . import cdr
 from . import interfaces as names
 from .health import (ERROR, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog, accept_joint_state,
@@ -59,7 +60,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self._local: ControllerNodeParameters = value(ControllerNodeParameters)
         self._valve_limit = value(ValveLimitParameters).valve_limit
         self._period_ns = names.period_ns(self._timing.sample_period)
-        self._trajectory = trajectory_from_params(value(ReferenceParameters))
+        self._reference = JoinedReference.from_params(value(ReferenceParameters))     # joined where the joint is
         self.law = self._local.law
         self.controller = self._make(self.law)
         self.recovery = FaultRecovery(self.controller)     # the law's healthy checkpoint, restored after a fault
@@ -122,7 +123,8 @@ class ControllerNode(LogsFinalCounters, Node):
                 "last_command_v": self._last_command,
                 "valve_limit_v": self._valve_limit, "time_base": "sim" if self._sim_time else "steady",
                 "max_missed_samples": self._local.max_missed_samples,
-                "recovering": self.recovery.recovering, "checkpoint_restores": self.recovery.restores}
+                "recovering": self.recovery.recovering, "checkpoint_restores": self.recovery.restores,
+                "rejoining": self._reference.blending, "rejoins": self._reference.joins}
 
     def _stuck_conditions(self) -> list[tuple[int, str]]:
         """A loop that runs but does not control: ERROR on /diagnostics (never OK)."""
@@ -169,7 +171,7 @@ class ControllerNode(LogsFinalCounters, Node):
         self._last_exchange.clear()           # a re-send now gets the new parameters' answer
         for cls, group in changes.items():
             if cls is ReferenceParameters:
-                self._trajectory = trajectory_from_params(group)
+                self._reference = JoinedReference.from_params(group)
             elif cls is TimingParameters:
                 self._timing = group
             elif cls is ControllerNodeParameters:
@@ -254,8 +256,10 @@ class ControllerNode(LogsFinalCounters, Node):
             self._ramp_from_ns = stamp_ns
         if missed:
             health.event("samples_missed", missed)
-        k = round((stamp_ns - self._origin_ns) / self._period_ns)
-        ref = self._trajectory.sample(k * self._timing.sample_period)
+        t = round((stamp_ns - self._origin_ns) / self._period_ns) * self._timing.sample_period
+        if verdict in ("first", "restart", "jump") or resumed:     # join the joint where it is
+            self._reference.join(t, x1, x2, x3)
+        ref = self._reference.sample(t)
         scale = self._ramp_scale(stamp_ns) if self._ramp_from_ns is not None else 1.0
         sample = control_step(self.controller, StateEstimate(x1, x2, x3), ref, scale)
         if sample.law_non_finite:

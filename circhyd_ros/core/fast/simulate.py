@@ -18,7 +18,7 @@ from ..control.registry import law_class
 from ..differentiators import LevantDifferentiator, TrackingFilter, make_differentiator
 from ..fuzzy import _RULE_VALUES
 from ..plant import NonlinearPlant
-from ..reference import trajectory_from_params
+from ..reference import JoinedReference, trajectory_from_params
 from ..sensor import AngleSensor
 from .loop import (ABORTED, COLUMNS, FILTER_LEVANT, FILTER_TRACKING, LAW_PID, LAW_SLIDING, NON_FINITE,
                    PID_FIELDS, SM_FIELDS, run_loop)
@@ -81,6 +81,15 @@ def simulate_fast(config: ExperimentConfig, progress: Callable[[float], None] | 
     else:
         noise = np.zeros(n)
     reference = reference_array(trajectory_from_params(config.reference), T, n)
+    # simulate's join at the first estimate (the filter's first update), the blend sampled here
+    joined = JoinedReference.from_params(config.reference)
+    first = make_differentiator(T, config.filter).update(AngleSensor(config.sensor).read(s0.angle))
+    if joined.join(0.0, first.angle, first.velocity, first.acceleration):
+        k = 0
+        while joined.blending and k < n:
+            r = joined.sample(k * T)
+            reference[k] = (r.angle, r.velocity, r.acceleration, r.jerk)
+            k += 1
     out = np.empty((n, len(COLUMNS)))
     status, k = run_loop(plant_constants(config.plant), T, config.plant.substeps, config.timing.computation_delay,
                       config.plant.valve_limit, x0, noise, sp.range_min, sensor.resolution, 2 ** sp.adc_bits - 1,
