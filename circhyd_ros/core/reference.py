@@ -142,13 +142,15 @@ SMOOTH_STEP_PEAK_SLOPE = 35.0 / 16.0
 class JoinedReference:
     """theta_d as a controller tracks it: joined where the joint is (after a start or a fault).
 
-    :meth:`join` with the estimate (x1, x2, x3) at time t0 more than ``threshold`` (rad) off
+    :meth:`join` with the estimate (x1, x2) at time t0 more than ``threshold`` (rad) off
     theta_d(t0) starts a blend r(t) = theta_d(t) + e(tau), tau = (t - t0) / T, where the offset
-    e(tau) = (1 - tau)^4 p(tau), p cubic, starts at (x1 - theta_d, x2 - dtheta_d, x3 - ddtheta_d)
-    (its jerk at 0) and vanishes with its first three derivatives at tau = 1: r starts at the
-    joint's state, never steps, and reaches theta_d C3-smoothly.  T = max(``duration``,
-    35/16 |x1 - theta_d| / ``velocity``), so the angle offset fades at most at ``velocity``.
-    Otherwise (and with ``duration`` 0) :meth:`sample` is theta_d.
+    e(tau) = (1 - tau)^4 p(tau), p cubic, starts at (x1 - theta_d, x2 - dtheta_d) (that clipped to
+    +-``velocity``; its acceleration and jerk at 0) and vanishes with its first three derivatives
+    at tau = 1: r starts where the joint is, at its speed, never steps, and reaches theta_d
+    C3-smoothly.  T = max(``duration``, 35/16 |x1 - theta_d| / ``velocity``), so the angle offset
+    fades at most at ``velocity``.  Otherwise (and with ``duration`` 0) :meth:`sample` is theta_d.
+    x3 is not matched: the filter's acceleration is its noisiest estimate, and its term grows
+    with T^2 (a 10 rad/s^2 error moved a 1.3 s blend by 24 deg).
     """
 
     def __init__(self, trajectory: Trajectory, duration: float, velocity: float, threshold: float):
@@ -167,17 +169,18 @@ class JoinedReference:
     def blending(self) -> bool:
         return self._coeffs is not None
 
-    def join(self, t0: float, angle: float, velocity: float, acceleration: float) -> bool:
-        """Join the joint's estimated state at ``t0``; whether a blend started."""
+    def join(self, t0: float, angle: float, velocity: float) -> bool:
+        """Join the joint's estimated angle and velocity at ``t0``; whether a blend started."""
         self._coeffs = None
         ref = self.trajectory.sample(t0)
         d0 = angle - ref.angle
         if self.duration <= 0.0 or abs(d0) <= self.threshold:
             return False
         T = max(self.duration, SMOOTH_STEP_PEAK_SLOPE * abs(d0) / self.velocity)
-        e0, e1, e2 = d0, (velocity - ref.velocity) * T, 0.5 * (acceleration - ref.acceleration) * T * T
+        e0 = d0
+        e1 = min(max(velocity - ref.velocity, -self.velocity), self.velocity) * T      # d e / d tau at 0
         # p = e(tau) (1 - tau)^-4 to third order: (1 - tau)^-4 = 1 + 4 tau + 10 tau^2 + 20 tau^3 + ...
-        p = (e0, e1 + 4.0 * e0, e2 + 4.0 * e1 + 10.0 * e0, 4.0 * e2 + 10.0 * e1 + 20.0 * e0)
+        p = (e0, e1 + 4.0 * e0, 4.0 * e1 + 10.0 * e0, 10.0 * e1 + 20.0 * e0)
         quartic = (1.0, -4.0, 6.0, -4.0, 1.0)
         coeffs = [0.0] * 8
         for i, a in enumerate(p):
