@@ -268,6 +268,7 @@ class PlantSimulator(LogsFinalCounters, Node):
         except cdr.MalformedMessage as exc:
             u, why = None, str(exc)
         valid = u is not None and math.isfinite(u)
+        self.writers.command(now)
         if not step.awaiting and self.writers.extra_command(math.nan if u is None else u, now):
             self._report_conflict()   # a second command within a sample, from a second writer
         u = self._valid_command(u, why)

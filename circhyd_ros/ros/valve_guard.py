@@ -119,12 +119,19 @@ class WriterGuard:
     and every further command beyond one per sample prolongs it; it ends after
     :data:`SILENT_WRITER_TIME` s without one, or when the count drops to one. A matched writer
     that sends nothing (a killed one stays matched until its participant's lease expires, 20 s
-    with Fast DDS defaults) makes no conflict.
+    with Fast DDS defaults) makes no conflict; nor do its successor's extra commands (the
+    answer after its own estimate watchdog's 0 V comes second): a writer matched after no command
+    came for :data:`SILENT_WRITER_TIME` makes the ones matched before it ``stale`` (dead, within
+    their lease) until the count drops by as many.  A stale writer that comes back to life (a
+    stopped process continued) is not told from its successor: rclpy's message info carries no
+    publisher GID, and the EventsExecutor gives no message info at all.
     """
 
     def __init__(self, silent_time: float = SILENT_WRITER_TIME, now_ns: Callable[[], int] = time.monotonic_ns):
         self.writers = 0
+        self.stale = 0                     # matched writers taken for dead ones (see above)
         self.conflicts = 0                 # conflicts begun
+        self._last_command_ns: int | None = None
         self._silent_ns = round(silent_time * 1e9)
         self._now_ns = now_ns
         self._evidence_ns: int | None = None   # the last command beyond one per sample, in a conflict
@@ -134,17 +141,32 @@ class WriterGuard:
         """A sample ran without its answer (which may come in the next one)."""
         self._late_ns.append(self._now_ns() if now is None else now)
 
-    def matched(self, count: int) -> None:
+    @property
+    def active(self) -> int:
+        """Matched writers not taken for dead ones."""
+        return self.writers - self.stale
+
+    def command(self, now: int | None = None) -> None:
+        """A command (any) arrived."""
+        self._last_command_ns = self._now_ns() if now is None else now
+
+    def matched(self, count: int, now: int | None = None) -> None:
         """The subscription's matched writers changed to ``count``."""
+        now = self._now_ns() if now is None else now
+        last = self._last_command_ns
+        if count > self.writers and last is not None and now - last > self._silent_ns:
+            self.stale = self.writers          # all silent since before it: a successor of dead ones
+        elif count < self.writers:
+            self.stale = max(0, self.stale - (self.writers - count))
         self.writers = count
-        if count <= 1:
+        if self.active <= 1:
             self._evidence_ns = None
 
     def extra_command(self, u: float, now: int | None = None) -> bool:
         """A command ``u`` beyond one per sample; True if it begins a conflict. A null command
         (the controller's own estimate watchdog sends them between answers) and the answer after
         a late sample are no evidence."""
-        if self.writers <= 1 or u == 0.0:
+        if self.active <= 1 or u == 0.0:
             return False
         now = self._now_ns() if now is None else now
         late = self._late_ns

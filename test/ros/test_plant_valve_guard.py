@@ -148,6 +148,28 @@ def test_writer_guard_needs_a_second_writer_that_writes():
     assert guard.extra_command(1.0)                               # that late one is too old to explain it
 
 
+def test_a_writer_matched_after_silence_makes_the_earlier_ones_stale_until_they_unmatch():
+    now = [0]
+    guard = WriterGuard(silent_time=0.5, now_ns=lambda: now[0])
+    guard.matched(1)
+    guard.command()
+    now[0] = 100_000_000
+    guard.matched(2)                         # a second writer while the first writes: both count
+    assert guard.active == 2 and guard.extra_command(1.0) and guard.check()
+    guard.matched(1)
+    now[0] = 1_000_000_000                   # the writer killed at 0.1 s; its successor at 1 s
+    guard.matched(2)
+    assert guard.stale == 1 and guard.active == 1
+    guard.command()
+    assert not guard.extra_command(1.0) and not guard.check()     # its own extra: no conflict
+    now[0] = 1_100_000_000
+    guard.matched(3)                         # a third one beside a writing successor: a conflict again
+    assert guard.stale == 1 and guard.active == 2 and guard.extra_command(1.0)
+    guard.matched(2)
+    guard.matched(1)                         # the dead one's lease expired
+    assert guard.stale == 0 and guard.writers == 1
+
+
 def _loop(ros, **plant_params):
     params = QUIET + [Parameter(k, value=v) for k, v in plant_params.items()]
     plant = ros.add(PlantSimulator, parameter_overrides=params)
