@@ -15,11 +15,13 @@ Run: ``./tools/env.sh python benchmarks/bench_faults.py [--repeat 3] [--faults a
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import math
 import os
 import random
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -85,6 +87,7 @@ class Campaign:
         self.executor.add_node(self.node)
         self.truth: list[bytes] = []
         self.reference: list[bytes] = []
+        self.restarts: list[int] = []      # wall times (ns) of controller kills: a new process answers after them
         self.node.create_subscription(Float64MultiArray, names.GROUND_TRUTH, self.truth.append, READER_QOS, raw=True)
         self.node.create_subscription(JointState, names.REFERENCE, self.reference.append, READER_QOS, raw=True)
 
@@ -214,12 +217,25 @@ def stop_for(role: str, seconds: float) -> Callable[[Campaign, Graph], int]:
     return fault
 
 
+def stamp_of(data: bytes) -> int:
+    """The header stamp (ns) of a serialized JointState (CDR: 4-byte encapsulation, then the stamp)."""
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 def controller_kill(camp: Campaign, graph: Graph) -> int:
     graph.procs["controller"].kill()
     graph.procs["controller"].wait(10)
+    killed = time.time_ns()
+    camp.restarts.append(killed)
     graph.start("controller")
-    n = len(camp.reference)                # the input returns with the new controller's first answer
-    camp.spin_until(lambda: len(camp.reference) > n, 30.0)
+    seen = [len(camp.reference)]
+
+    def answered() -> bool:                # the input returns with the new controller's first answer
+        new = camp.reference[seen[0]:]
+        seen[0] += len(new)
+        return any(stamp_of(d) > killed for d in new)
+    camp.spin_until(answered, 30.0)
     return time.time_ns()
 
 
@@ -245,30 +261,45 @@ def reference_at(trajectory, stamp_ns: int, origin_ns: int) -> float:
     return trajectory.sample(round((stamp_ns - origin_ns) / PERIOD_NS) * PERIOD_NS * 1e-9).angle
 
 
-def tracking_errors(truth: list[bytes], reference: list[bytes]
+def time_origin(trajectory, published: list[tuple[int, float, float]]) -> int | None:
+    """The controller's time origin (ns) from its published (stamp, angle, velocity): the origin,
+    within one period of the default sine before a sample, at which theta_d gives that sample
+    (tried from the last sample back: a sample in a rejoin blend fits none)."""
+    period = round(1.0 / ReferenceParameters().frequency_hz / (PERIOD_NS * 1e-9))
+    for stamp, angle, velocity in published[::-max(1, len(published) // 20)]:
+        for j in range(period):
+            r = trajectory.sample(j * PERIOD_NS * 1e-9)
+            if abs(r.angle - angle) < 1e-9 and abs(r.velocity - velocity) < 1e-7:
+                return stamp - j * PERIOD_NS
+    return None
+
+
+def tracking_errors(truth: list[bytes], reference: list[bytes], restarts: list[int] = ()
                     ) -> tuple[list[int], list[float], list[float], list[float]]:
     """Stamps, |angle - reference| (deg), |angle| (deg) and applied command per ground-truth sample.
 
-    The reference is the controller's at the same stamp; where it published none (it was down,
-    or dropped the estimate), the trajectory from the controller's last time origin (inferred from
-    its published references: a reference that does not fit the origin starts a new one)."""
+    The reference is the controller's at the same stamp (what it commanded: theta_d, or its blend
+    from where the joint was after a start or a fault); where it published none (it was down, or
+    dropped the estimate), theta_d on the time origin of the controller process that ran then
+    (``restarts``: the wall times of controller kills; a new process's stamps come after them)."""
     trajectory = trajectory_from_params(ReferenceParameters())
     by_stamp: dict[int, float] = {}
-    origins: list[int] = []                # time origins in stamp order
+    bounds = sorted(restarts)
+    segments: list[list[tuple[int, float, float]]] = [[] for _ in range(len(bounds) + 1)]
     for data in reference:
         msg = deserialize_message(data, JointState)
         stamp = names.stamp_to_ns(msg.header.stamp)
         by_stamp[stamp] = msg.position[0]
-        fits = origins and abs(reference_at(trajectory, stamp, origins[-1]) - msg.position[0]) < 1e-6
-        if not fits and stamp < Y2038_NS:
-            origins.append(stamp)
+        segments[bisect.bisect_right(bounds, stamp)].append((stamp, msg.position[0], msg.velocity[0]))
+    origins = [time_origin(trajectory, seg) for seg in segments]
     stamps, errors, angles, commands = [], [], [], []
     for data in truth:
         row = names.decode_labelled(deserialize_message(data, Float64MultiArray))
         stamp = int(row["stamp_sec"]) * 1_000_000_000 + int(row["stamp_nanosec"])
         ref = by_stamp.get(stamp)
         if ref is None:
-            origin = max((o for o in origins if o <= stamp), default=origins[0] if origins else stamp)
+            origin = origins[bisect.bisect_right(bounds, stamp)]
+            origin = origin if origin is not None else next((o for o in origins if o is not None), stamp)
             ref = reference_at(trajectory, stamp, origin)
         stamps.append(stamp)
         errors.append(abs(row["angle"] - ref) / DEG)
@@ -308,7 +339,7 @@ def run_repetition(fault: str, repetition: int, args, context: Context, logs: Pa
     finally:
         graph.close()
         camp.close()
-    stamps, errors, angles, commands = tracking_errors(camp.truth, camp.reference)
+    stamps, errors, angles, commands = tracking_errors(camp.truth, camp.reference, camp.restarts)
     steady = max((e for s, e in zip(stamps, errors) if baseline_from <= s < fault_start), default=math.nan)
     during = [(s, e, u) for s, e, u in zip(stamps, errors, commands) if s >= fault_start]
     peak = max((a for s, a in zip(stamps, angles) if s >= fault_start), default=math.nan)
