@@ -142,8 +142,8 @@ SMOOTH_STEP_PEAK_SLOPE = 35.0 / 16.0
 class JoinedReference:
     """theta_d as a controller tracks it: joined where the joint is (after a start or a fault).
 
-    :meth:`join` with the estimate (x1, x2) at time t0 more than ``threshold`` (rad) off
-    theta_d(t0) starts a blend r(t) = theta_d(t) + e(tau), tau = (t - t0) / T, where the offset
+    :meth:`join` with the estimate (x1, x2) at time t0 more than ``threshold`` (rad) off the
+    reference (theta_d(t0), or the blend in progress) starts a blend r(t) = theta_d(t) + e(tau), tau = (t - t0) / T, where the offset
     e(tau) = (1 - tau)^4 p(tau), p cubic, starts at (x1 - theta_d, x2 - dtheta_d) (that clipped to
     +-``velocity``; its acceleration and jerk at 0) and vanishes with its first three derivatives
     at tau = 1: r starts where the joint is, at its speed, never steps, and reaches theta_d
@@ -170,12 +170,14 @@ class JoinedReference:
         return self._coeffs is not None
 
     def join(self, t0: float, angle: float, velocity: float) -> bool:
-        """Join the joint's estimated angle and velocity at ``t0``; whether a blend started."""
-        self._coeffs = None
+        """Join the joint's estimated angle and velocity at ``t0``; whether a blend started.
+
+        Within ``threshold`` of what is commanded (theta_d, or a blend in progress) that goes on:
+        the reference steps only to where the joint is."""
+        if self.duration <= 0.0 or abs(angle - self.sample(t0).angle) <= self.threshold:
+            return False
         ref = self.trajectory.sample(t0)
         d0 = angle - ref.angle
-        if self.duration <= 0.0 or abs(d0) <= self.threshold:
-            return False
         T = max(self.duration, SMOOTH_STEP_PEAK_SLOPE * abs(d0) / self.velocity)
         e0 = d0
         e1 = min(max(velocity - ref.velocity, -self.velocity), self.velocity) * T      # d e / d tau at 0

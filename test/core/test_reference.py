@@ -190,5 +190,7 @@ def test_a_new_join_replaces_the_blend_and_cancel_ends_it():
     ref.join(0.0, 0.4, 0.0)
     ref.join(0.1, -0.2, 0.0)
     assert ref.sample(0.1).angle == pytest.approx(-0.2) and ref.joins == 2
+    near = ref.sample(0.2).angle + 0.5 * DEG
+    assert not ref.join(0.2, near, 0.0) and ref.blending and ref.joins == 2    # near the blend: it goes on
     ref.cancel()
     assert derivatives(ref.sample(0.2)) == derivatives(ref.trajectory.sample(0.2))
