@@ -6,7 +6,9 @@ fresh namespace for every repetition; this process records ``plant/ground_truth`
 controller's ``reference`` and injects one fault (see :data:`FAULTS`).  Per repetition it prints
 the worst |angle - reference| before (steady), during and after the fault, the time from the
 input's return to the last sample at 1 deg or more and to the last sample above the steady max
-|e| (x1.1), the peak |angle| and whether the valve was nulled (0 V applied) during the fault.
+|e| (x1.1), the share of samples at 1 deg or more from 1 s after the return (a late excursion of
+a loaded machine or a lasting one), the peak |angle| and whether the valve was nulled (0 V
+applied) during the fault.
 Prints, never asserts.
 
 Run: ``./tools/env.sh python benchmarks/bench_faults.py [--repeat 3] [--faults a,b] [--json out.json]``
@@ -61,6 +63,7 @@ ONE_DEG = 1.0
 STEADY_MARGIN = 1.1              # "back to steady": |e| at most 1.1 x the steady max |e|
 Y2038_NS = 2_145_916_800 * 1_000_000_000      # 2038-01-01T00:00:00Z
 SLICE = 0.02
+BRIDGE_NS = 50_000_000           # a gap in the published reference up to this is interpolated
 
 
 @dataclass
@@ -76,6 +79,7 @@ class Result:
     valve_nulled: bool
     samples: int
     note: str = ""
+    above_1deg_share: float = math.nan     # % of the samples from 1 s after the input returned at 1 deg or more
 
 
 class Campaign:
@@ -279,9 +283,11 @@ def tracking_errors(truth: list[bytes], reference: list[bytes], restarts: list[i
     """Stamps, |angle - reference| (deg), |angle| (deg) and applied command per ground-truth sample.
 
     The reference is the controller's at the same stamp (what it commanded: theta_d, or its blend
-    from where the joint was after a start or a fault); where it published none (it was down, or
-    dropped the estimate), theta_d on the time origin of the controller process that ran then
-    (``restarts``: the wall times of controller kills; a new process's stamps come after them)."""
+    from where the joint was after a start or a fault); where it published none, interpolated
+    between its references before and after if they are at most ``BRIDGE_NS`` apart (an estimate
+    the loaded filter skipped), else (it was down) theta_d on the time origin of the controller
+    process that ran then (``restarts``: the wall times of controller kills; a new process's
+    stamps come after them)."""
     trajectory = trajectory_from_params(ReferenceParameters())
     by_stamp: dict[int, float] = {}
     bounds = sorted(restarts)
@@ -292,11 +298,17 @@ def tracking_errors(truth: list[bytes], reference: list[bytes], restarts: list[i
         by_stamp[stamp] = msg.position[0]
         segments[bisect.bisect_right(bounds, stamp)].append((stamp, msg.position[0], msg.velocity[0]))
     origins = [time_origin(trajectory, seg) for seg in segments]
+    published = sorted(by_stamp)
     stamps, errors, angles, commands = [], [], [], []
     for data in truth:
         row = names.decode_labelled(deserialize_message(data, Float64MultiArray))
         stamp = int(row["stamp_sec"]) * 1_000_000_000 + int(row["stamp_nanosec"])
         ref = by_stamp.get(stamp)
+        if ref is None:                    # between two published ones close by: interpolated
+            i = bisect.bisect_left(published, stamp)
+            if 0 < i < len(published) and published[i] - published[i - 1] <= BRIDGE_NS:
+                a, b = published[i - 1], published[i]
+                ref = by_stamp[a] + (by_stamp[b] - by_stamp[a]) * (stamp - a) / (b - a)
         if ref is None:
             origin = origins[bisect.bisect_right(bounds, stamp)]
             origin = origin if origin is not None else next((o for o in origins if o is not None), stamp)
@@ -344,10 +356,12 @@ def run_repetition(fault: str, repetition: int, args, context: Context, logs: Pa
     during = [(s, e, u) for s, e, u in zip(stamps, errors, commands) if s >= fault_start]
     peak = max((a for s, a in zip(stamps, angles) if s >= fault_start), default=math.nan)
     nulled_until = input_back + int(1e9 * args.null_window)
+    settled = [e for s, e in zip(stamps, errors) if s >= input_back + 1_000_000_000]
+    share = 100.0 * sum(e >= ONE_DEG for e in settled) / len(settled) if settled else math.nan
     return Result(fault, repetition, steady, max((e for _, e, _ in during), default=math.nan), peak,
                   last_above(stamps, errors, input_back, ONE_DEG),
                   last_above(stamps, errors, input_back, STEADY_MARGIN * steady),
-                  any(u == 0.0 for s, _, u in during if s <= nulled_until), len(stamps), note)
+                  any(u == 0.0 for s, _, u in during if s <= nulled_until), len(stamps), note, share)
 
 
 def load_average() -> str:
@@ -360,7 +374,7 @@ def fmt(value: float | None, digits: int = 2) -> str:
 
 def table(results: list[Result], after: float) -> str:
     head = (f"{'fault':16} {'rep':>4} {'steady max|e| deg':>17} {'worst |e| deg':>13} {'peak |angle| deg':>16} "
-            f"{'<1 deg after s':>14} {'to steady s':>11} {'valve nulled':>12}")
+            f"{'<1 deg after s':>14} {'to steady s':>11} {'valve nulled':>12} {'>=1 deg from 1 s %':>18}")
     lines = [head, "-" * len(head)]
     for fault in dict.fromkeys(r.fault for r in results):
         rows = [r for r in results if r.fault == fault]
@@ -368,7 +382,8 @@ def table(results: list[Result], after: float) -> str:
             lines.append(f"{fault:16} {r.repetition:>4} {fmt(r.steady_max_deg):>17} {fmt(r.worst_deg):>13} "
                          f"{fmt(r.peak_angle_deg):>16} "
                          f"{fmt(r.under_1deg_s):>14} {fmt(r.back_to_steady_s):>11} "
-                         f"{'yes' if r.valve_nulled else 'no':>12}" + (f"  ({r.note})" if r.note else ""))
+                         f"{'yes' if r.valve_nulled else 'no':>12} {fmt(r.above_1deg_share, 1):>18}"
+                         + (f"  ({r.note})" if r.note else ""))
 
         def worst(values: list[float | None]) -> float | None:
             return None if any(v is None for v in values) else max(values)
@@ -376,7 +391,8 @@ def table(results: list[Result], after: float) -> str:
                      f"{fmt(max(r.worst_deg for r in rows)):>13} {fmt(max(r.peak_angle_deg for r in rows)):>16} "
                      f"{fmt(worst([r.under_1deg_s for r in rows])):>14} "
                      f"{fmt(worst([r.back_to_steady_s for r in rows])):>11} "
-                     f"{f'{sum(r.valve_nulled for r in rows)}/{len(rows)}':>12}")
+                     f"{f'{sum(r.valve_nulled for r in rows)}/{len(rows)}':>12} "
+                     f"{fmt(max(r.above_1deg_share for r in rows), 1):>18}")
     stops = PlantParameters()
     lines.append(f"('never': still above the level at the end of the {after:g} s window after the input returned; "
                  f"end stops at {stops.end_stop_min / DEG:.0f} and {stops.end_stop_max / DEG:.0f} deg)")
