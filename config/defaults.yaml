@@ -110,8 +110,8 @@
       sines_amplitudes_deg: [10.0, 5.0]  # sines: amplitudes, each 0.0 to 60.0 [deg]
       sines_frequencies_hz: [0.2, 0.7]  # sines: frequencies, each 0.0 to 20.0 [Hz]
       sines_phases: [0.0, 0.0]  # sines: phases [rad]
-      rejoin_time: 0.5  # Rejoin: when the controller starts, or resumes after a fault, with its estimate more than rejoin_threshold_deg off theta_d, the reference it tracks (and publishes) starts at the estimate angle and velocity and blends into theta_d over this time (7th-order polynomial, smooth to jerk), or longer as rejoin_velocity requires; 0 = off (the joint is pulled back at once) [s]
-      rejoin_velocity: 1.0  # Rejoin: the blend is stretched so that the angle offset fades at most at this speed; the velocity offset it starts with is clipped to it [rad/s]
+      rejoin_time: 0.5  # Rejoin: when the controller starts, or resumes after a fault, with its estimate more than rejoin_threshold_deg off the reference, the reference it tracks (and publishes) starts at the estimated angle and blends into theta_d over this time (the offset a 7th-order smooth step, C3), or longer as rejoin_velocity requires; 0 = off (the joint is pulled back at once) [s]
+      rejoin_velocity: 1.0  # Rejoin: the blend is stretched so that the angle offset fades at most at this speed [rad/s]
       rejoin_threshold_deg: 1.0  # Rejoin: an estimate within this of theta_d is joined directly (no blend) [deg]
     pid:
       kp: 4.0  # Proportional gain [V/rad]

@@ -138,7 +138,7 @@ def reevaluate(recording: str | Path, params_files: list[str | Path], *, law: st
         tk = round((stamp - origin) / period_ns) * T
         estimate = estimator.update(value)
         if k == 0:                     # the controller node joins the joint at its first estimate
-            reference.join(tk, estimate.angle, estimate.velocity)
+            reference.join(tk, estimate.angle)
         sample = control_step(controller, estimate, reference.sample(tk))
         t[k], y[k], ref[k], u[k] = tk, value, sample.reference.angle, sample.command
         diags.append(sample.diagnostics_row(*divmod(stamp, 1_000_000_000)))

@@ -116,7 +116,7 @@ def simulate(config: ExperimentConfig, progress: Callable[[float], None] | None 
         y = sensor.read(angle)
         est = estimator.update(y)
         if k == 0:           # the controller joins the joint where it starts (a no-op on theta_d(0))
-            reference.join(t, est.angle, est.velocity)
+            reference.join(t, est.angle)
         sample = control_step(controller, est, reference.sample(t))
         if sample.law_non_finite:
             raise ValueError(f"valve command must be finite (got {sample.output.command!r})")

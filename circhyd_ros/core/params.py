@@ -408,13 +408,12 @@ class ReferenceParameters(ParameterGroup):
     sines_phases: list = quantity([0.0, 0.0], "sines: phases", "rad")
     rejoin_time: float = quantity(
         0.5, "Rejoin: when the controller starts, or resumes after a fault, with its estimate more than "
-        "rejoin_threshold_deg off theta_d, the reference it tracks (and publishes) starts at the estimate "
-        "angle and velocity and blends into theta_d over this time (7th-order polynomial, "
-        "smooth to jerk), or longer as rejoin_velocity requires; 0 = off (the joint is pulled back at once)",
+        "rejoin_threshold_deg off the reference, the reference it tracks (and publishes) starts at the "
+        "estimated angle and blends into theta_d over this time (the offset a 7th-order smooth step, "
+        "C3), or longer as rejoin_velocity requires; 0 = off (the joint is pulled back at once)",
         "s", 0.0, 10.0)
     rejoin_velocity: float = quantity(
-        1.0, "Rejoin: the blend is stretched so that the angle offset fades at most at this speed; the "
-        "velocity offset it starts with is clipped to it",
+        1.0, "Rejoin: the blend is stretched so that the angle offset fades at most at this speed",
         "rad/s", 0.01, 100.0)
     rejoin_threshold_deg: float = quantity(
         1.0, "Rejoin: an estimate within this of theta_d is joined directly (no blend)", "deg", 0.0, 60.0)

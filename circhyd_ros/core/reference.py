@@ -142,22 +142,20 @@ SMOOTH_STEP_PEAK_SLOPE = 35.0 / 16.0
 class JoinedReference:
     """theta_d as a controller tracks it: joined where the joint is (after a start or a fault).
 
-    :meth:`join` with the estimate (x1, x2) at time t0 more than ``threshold`` (rad) off the
-    reference (theta_d(t0), or the blend in progress) starts a blend r(t) = theta_d(t) + e(tau), tau = (t - t0) / T, where the offset
-    e(tau) = (1 - tau)^4 p(tau), p cubic, starts at (x1 - theta_d, x2 - dtheta_d) (that clipped to
-    +-``velocity``; its acceleration and jerk at 0) and vanishes with its first three derivatives
-    at tau = 1: r starts where the joint is, at its speed, never steps, and reaches theta_d
-    C3-smoothly.  T = max(``duration``, 35/16 |x1 - theta_d| / ``velocity``), so the angle offset
-    fades at most at ``velocity``.  Otherwise (and with ``duration`` 0) :meth:`sample` is theta_d.
-    x3 is not matched: the filter's acceleration is its noisiest estimate, and its term grows
-    with T^2 (a 10 rad/s^2 error moved a 1.3 s blend by 24 deg).
+    :meth:`join` with the estimated angle x1 at time t0 more than ``threshold`` (rad) off the
+    reference (theta_d(t0), or the blend in progress) starts a blend r = theta_d + e, the offset e
+    a :class:`SmoothStep` from x1 - theta_d(t0) to 0 over T from t0: r starts where the joint is,
+    never steps, stays between the joint's angle and theta_d (the offset falls monotonically) and
+    reaches theta_d C3-smoothly.  T = max(``duration``, 35/16 |x1 - theta_d| / ``velocity``), so
+    the offset fades at most at ``velocity``.  Otherwise (and with ``duration`` 0) :meth:`sample`
+    is theta_d.  x2 and x3 are not matched: their terms grow with T and T^2 and move the blend
+    beyond the joint (measured in the real-time graph: up to 180 deg with x3; 0.21 x2 T with x2).
     """
 
     def __init__(self, trajectory: Trajectory, duration: float, velocity: float, threshold: float):
         self.trajectory = trajectory
         self.duration, self.velocity, self.threshold = float(duration), float(velocity), float(threshold)
-        self._t0 = self._T = 0.0
-        self._coeffs: list[float] | None = None      # e(tau), ascending powers, while blending
+        self._offset: SmoothStep | None = None      # while blending
         self.joins = 0
 
     @classmethod
@@ -167,51 +165,33 @@ class JoinedReference:
 
     @property
     def blending(self) -> bool:
-        return self._coeffs is not None
+        return self._offset is not None
 
-    def join(self, t0: float, angle: float, velocity: float) -> bool:
-        """Join the joint's estimated angle and velocity at ``t0``; whether a blend started.
+    def join(self, t0: float, angle: float) -> bool:
+        """Join the joint's estimated angle at ``t0``; whether a blend started.
 
         Within ``threshold`` of what is commanded (theta_d, or a blend in progress) that goes on:
         the reference steps only to where the joint is."""
         if self.duration <= 0.0 or abs(angle - self.sample(t0).angle) <= self.threshold:
             return False
-        ref = self.trajectory.sample(t0)
-        d0 = angle - ref.angle
+        d0 = angle - self.trajectory.sample(t0).angle
         T = max(self.duration, SMOOTH_STEP_PEAK_SLOPE * abs(d0) / self.velocity)
-        e0 = d0
-        e1 = min(max(velocity - ref.velocity, -self.velocity), self.velocity) * T      # d e / d tau at 0
-        # p = e(tau) (1 - tau)^-4 to third order: (1 - tau)^-4 = 1 + 4 tau + 10 tau^2 + 20 tau^3 + ...
-        p = (e0, e1 + 4.0 * e0, 4.0 * e1 + 10.0 * e0, 10.0 * e1 + 20.0 * e0)
-        quartic = (1.0, -4.0, 6.0, -4.0, 1.0)
-        coeffs = [0.0] * 8
-        for i, a in enumerate(p):
-            for j, b in enumerate(quartic):
-                coeffs[i + j] += a * b
-        self._t0, self._T, self._coeffs = t0, T, coeffs
+        self._offset = SmoothStep(d0, 0.0, t0, T)
+        self._end = t0 + T
         self.joins += 1
         return True
 
     def cancel(self) -> None:
         """No blend: theta_d from now on."""
-        self._coeffs = None
+        self._offset = None
 
     def sample(self, t: float) -> ReferenceSample:
         ref = self.trajectory.sample(t)
-        if self._coeffs is None:
+        if self._offset is None:
             return ref
-        tau = (t - self._t0) / self._T
-        if tau >= 1.0:
-            self._coeffs = None
+        if t >= self._end:
+            self._offset = None
             return ref
-        tau = max(tau, 0.0)
-        c = self._coeffs
-        d = [0.0, 0.0, 0.0, 0.0]                 # e and its first three tau-derivatives (Horner)
-        for n in range(7, -1, -1):
-            d[3] = d[3] * tau + d[2]
-            d[2] = d[2] * tau + d[1]
-            d[1] = d[1] * tau + d[0]
-            d[0] = d[0] * tau + c[n]
-        T = self._T
-        return ReferenceSample(ref.angle + d[0], ref.velocity + d[1] / T, ref.acceleration + 2.0 * d[2] / T ** 2,
-                               ref.jerk + 6.0 * d[3] / T ** 3)
+        e = self._offset.sample(t)
+        return ReferenceSample(ref.angle + e.angle, ref.velocity + e.velocity, ref.acceleration + e.acceleration,
+                               ref.jerk + e.jerk)

@@ -258,7 +258,7 @@ class ControllerNode(LogsFinalCounters, Node):
             health.event("samples_missed", missed)
         t = round((stamp_ns - self._origin_ns) / self._period_ns) * self._timing.sample_period
         if verdict in ("first", "restart", "jump") or resumed:     # join the joint where it is
-            self._reference.join(t, x1, x2)
+            self._reference.join(t, x1)
         ref = self._reference.sample(t)
         scale = self._ramp_scale(stamp_ns) if self._ramp_from_ns is not None else 1.0
         sample = control_step(self.controller, StateEstimate(x1, x2, x3), ref, scale)

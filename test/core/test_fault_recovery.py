@@ -57,7 +57,7 @@ def run(law: str, fault: str, length: float, *, recovery: bool = True, rejoin_ti
                     law_.reset_memory()
                     if recovery:
                         rec.fault()
-                    reference.join(kk * T, est.angle, est.velocity)
+                    reference.join(kk * T, est.angle)
                 sample = control_step(law_, est, reference.sample(kk * T))
                 rec.step(sample.output.error, abs(sample.output.unsaturated) >= law_.valve_limit)
                 if not recovery:

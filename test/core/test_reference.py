@@ -136,39 +136,41 @@ def _joined(duration: float = 0.5, velocity: float = 1.0, threshold_deg: float =
     return JoinedReference(trajectory_from_params(KINDS["sine"]), duration, velocity, threshold_deg * DEG)
 
 
-def test_a_join_starts_at_the_estimate_and_ends_on_theta_d_smooth_to_jerk():
+def test_a_join_starts_at_the_joint_and_ends_on_theta_d_smooth_to_jerk():
     ref = _joined()
     theta_d = ref.trajectory
-    t0, state = 1.3, (0.5, 0.2)
-    assert ref.join(t0, *state) and ref.blending
+    t0 = 1.3
+    assert ref.join(t0, 0.5) and ref.blending
     start, on = ref.sample(t0), theta_d.sample(t0)
-    assert derivatives(start)[:2] == pytest.approx(state, abs=1e-12)
-    # the offset starts without acceleration and jerk
-    assert derivatives(start)[2:] == pytest.approx(derivatives(on)[2:], abs=1e-9)
+    assert start.angle == pytest.approx(0.5, abs=1e-12)
+    assert derivatives(start)[1:] == pytest.approx(derivatives(on)[1:], abs=1e-12)   # theta_d's rates
     end = t0 + 0.5
     for t in (end - 1e-9, end, end + 0.2):          # C3 into theta_d: the offset and 3 derivatives vanish
         assert derivatives(ref.sample(t)) == pytest.approx(derivatives(theta_d.sample(t)), abs=1e-5)
     assert not ref.blending and ref.joins == 1
 
 
-def test_the_blend_derivatives_are_its_own():
+def test_the_blend_derivatives_are_its_own_and_it_stays_between_the_joint_and_theta_d():
     ref = _joined()
-    ref.join(0.2, -0.3, 0.4)
+    ref.join(0.2, -0.3)
+    d0 = -0.3 - ref.trajectory.sample(0.2).angle
     for t in [0.2 + 0.5 * i / 40 for i in range(1, 40)]:
         lo, mid, hi = ref.sample(t - H), ref.sample(t), ref.sample(t + H)
         for d in range(3):
             numeric = (derivatives(hi)[d] - derivatives(lo)[d]) / (2 * H)
             assert numeric == pytest.approx(derivatives(mid)[d + 1], rel=1e-5, abs=1e-5), (t, d)
+        offset = mid.angle - ref.trajectory.sample(t).angle
+        assert d0 <= offset <= 0.0                   # no overshoot beyond the joint or theta_d
 
 
 def test_a_joint_on_theta_d_is_joined_directly_and_a_far_one_no_faster_than_the_velocity_bound():
     ref = _joined(threshold_deg=1.0)
     on = ref.trajectory.sample(0.0)
-    assert not ref.join(0.0, on.angle + 0.9 * DEG, 3.0)      # within the threshold: theta_d
+    assert not ref.join(0.0, on.angle + 0.9 * DEG)              # within the threshold: theta_d
     assert derivatives(ref.sample(0.1)) == derivatives(ref.trajectory.sample(0.1))
-    assert not _joined(duration=0.0).join(0.0, 1.0, 0.0)       # rejoin_time 0: off
-    # 60 deg off, at rest: 35/16 * 1.047 rad / 1 rad/s = 2.29 s instead of 0.5 s
-    ref.join(0.0, on.angle + 60 * DEG, on.velocity)
+    assert not _joined(duration=0.0).join(0.0, 1.0)             # rejoin_time 0: off
+    # 60 deg off: 35/16 * 1.047 rad / 1 rad/s = 2.29 s instead of 0.5 s
+    ref.join(0.0, on.angle + 60 * DEG)
     times = [i * 1e-3 for i in range(3000)]
     offset_speed = [abs(ref.sample(t).velocity - ref.trajectory.sample(t).velocity) for t in times]
     assert max(offset_speed) == pytest.approx(1.0, rel=1e-3)
@@ -176,21 +178,12 @@ def test_a_joint_on_theta_d_is_joined_directly_and_a_far_one_no_faster_than_the_
         pytest.approx(SMOOTH_STEP_PEAK_SLOPE * 60 * DEG, abs=2e-3)
 
 
-def test_the_velocity_offset_is_clipped_and_the_blend_stays_between_the_joint_and_theta_d():
-    ref = _joined(velocity=1.0)
-    on = ref.trajectory.sample(0.0)
-    ref.join(0.0, on.angle + 30 * DEG, on.velocity - 50.0)       # a wild x2: 1 rad/s off at most
-    assert ref.sample(0.0).velocity == pytest.approx(on.velocity - 1.0)
-    offsets = [ref.sample(i * 1e-3).angle - ref.trajectory.sample(i * 1e-3).angle for i in range(1400)]
-    assert min(offsets) > -0.1 * 30 * DEG and max(offsets) <= 30 * DEG + 1e-12
-
-
 def test_a_new_join_replaces_the_blend_and_cancel_ends_it():
     ref = _joined()
-    ref.join(0.0, 0.4, 0.0)
-    ref.join(0.1, -0.2, 0.0)
+    ref.join(0.0, 0.4)
+    ref.join(0.1, -0.2)
     assert ref.sample(0.1).angle == pytest.approx(-0.2) and ref.joins == 2
     near = ref.sample(0.2).angle + 0.5 * DEG
-    assert not ref.join(0.2, near, 0.0) and ref.blending and ref.joins == 2    # near the blend: it goes on
+    assert not ref.join(0.2, near) and ref.blending and ref.joins == 2    # near the blend: it goes on
     ref.cancel()
     assert derivatives(ref.sample(0.2)) == derivatives(ref.trajectory.sample(0.2))

@@ -84,7 +84,7 @@ def simulate_fast(config: ExperimentConfig, progress: Callable[[float], None] | 
     # simulate's join at the first estimate (the filter's first update), the blend sampled here
     joined = JoinedReference.from_params(config.reference)
     first = make_differentiator(T, config.filter).update(AngleSensor(config.sensor).read(s0.angle))
-    if joined.join(0.0, first.angle, first.velocity):
+    if joined.join(0.0, first.angle):
         k = 0
         while joined.blending and k < n:
             r = joined.sample(k * T)
