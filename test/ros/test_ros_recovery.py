@@ -41,7 +41,7 @@ SETTLE = 1.0                 # ... from this many s after the input returned ...
 WINDOW = 3.0                 # ... for this many s
 JOIN_DEG = 1.5               # the first reference after the fault: within this of the joint (rejoin_threshold 1 deg)
 STEP_DEG = 0.2               # a larger step of the published reference from one sample to the next ...
-MAX_SPEED_DEG_S = 300.0      # the joint's peak speed after the fault (theta_d's is 31 deg/s, a blend's below 150)
+MAX_SPEED_DEG_S = 300.0      # the joint's peak speed after the fault (theta_d's is 31 deg/s, a blend's below 90)
 WARMUP_SAMPLES = 2500        # references before the fault (2.5 s of tracking)
 STOP_FOR = 1.5               # s the filter is stopped
 
