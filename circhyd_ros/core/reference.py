@@ -144,8 +144,8 @@ class JoinedReference:
 
     :meth:`join` with the estimated angle x1 at time t0 more than ``threshold`` (rad) off the
     reference (theta_d(t0), or the blend in progress) starts a blend r = theta_d + e, the offset e
-    a :class:`SmoothStep` from x1 - theta_d(t0) to 0 over T from t0: r starts where the joint is,
-    never steps, stays between the joint's angle and theta_d (the offset falls monotonically) and
+    a :class:`SmoothStep` from x1 - theta_d(t0) to 0 over T from t0: r steps only to where the
+    joint is, stays between the joint's angle and theta_d (the offset falls monotonically) and
     reaches theta_d C3-smoothly.  T = max(``duration``, 35/16 |x1 - theta_d| / ``velocity``), so
     the offset fades at most at ``velocity``.  Otherwise (and with ``duration`` 0) :meth:`sample`
     is theta_d.  x2 and x3 are not matched: their terms grow with T and T^2 and move the blend
@@ -155,7 +155,8 @@ class JoinedReference:
     def __init__(self, trajectory: Trajectory, duration: float, velocity: float, threshold: float):
         self.trajectory = trajectory
         self.duration, self.velocity, self.threshold = float(duration), float(velocity), float(threshold)
-        self._offset: SmoothStep | None = None      # while blending
+        self._offset: SmoothStep | None = None      # while blending, until _end
+        self._end = 0.0
         self.joins = 0
 
     @classmethod
@@ -180,10 +181,6 @@ class JoinedReference:
         self._end = t0 + T
         self.joins += 1
         return True
-
-    def cancel(self) -> None:
-        """No blend: theta_d from now on."""
-        self._offset = None
 
     def sample(self, t: float) -> ReferenceSample:
         ref = self.trajectory.sample(t)

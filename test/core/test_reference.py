@@ -178,12 +178,11 @@ def test_a_joint_on_theta_d_is_joined_directly_and_a_far_one_no_faster_than_the_
         pytest.approx(SMOOTH_STEP_PEAK_SLOPE * 60 * DEG, abs=2e-3)
 
 
-def test_a_new_join_replaces_the_blend_and_cancel_ends_it():
+def test_a_join_far_from_the_blend_replaces_it_and_one_near_it_lets_it_go_on():
     ref = _joined()
     ref.join(0.0, 0.4)
     ref.join(0.1, -0.2)
     assert ref.sample(0.1).angle == pytest.approx(-0.2) and ref.joins == 2
     near = ref.sample(0.2).angle + 0.5 * DEG
-    assert not ref.join(0.2, near) and ref.blending and ref.joins == 2    # near the blend: it goes on
-    ref.cancel()
-    assert derivatives(ref.sample(0.2)) == derivatives(ref.trajectory.sample(0.2))
+    assert not ref.join(0.2, near) and ref.blending and ref.joins == 2
+    assert ref.sample(0.2).angle == pytest.approx(near - 0.5 * DEG)
