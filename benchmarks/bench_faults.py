@@ -6,7 +6,9 @@ fresh namespace for every repetition; this process records ``plant/ground_truth`
 controller's ``reference`` and injects one fault (see :data:`FAULTS`).  Per repetition it prints
 the worst |angle - reference| before (steady), during and after the fault, the time from the
 input's return to the last sample at 1 deg or more and to the last sample above the steady max
-|e| (x1.1), the peak |angle| and whether the valve was nulled (0 V applied) during the fault.
+|e| (x1.1), the share of samples at 1 deg or more from 1 s after the return (a late excursion of
+a loaded machine or a lasting one), the peak |angle| and whether the valve was nulled (0 V
+applied) during the fault.
 Prints, never asserts.
 
 Run: ``./tools/env.sh python benchmarks/bench_faults.py [--repeat 3] [--faults a,b] [--json out.json]``
@@ -15,11 +17,13 @@ Run: ``./tools/env.sh python benchmarks/bench_faults.py [--repeat 3] [--faults a
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import math
 import os
 import random
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -59,6 +63,7 @@ ONE_DEG = 1.0
 STEADY_MARGIN = 1.1              # "back to steady": |e| at most 1.1 x the steady max |e|
 Y2038_NS = 2_145_916_800 * 1_000_000_000      # 2038-01-01T00:00:00Z
 SLICE = 0.02
+BRIDGE_NS = 50_000_000           # a gap in the published reference up to this is interpolated
 
 
 @dataclass
@@ -74,6 +79,7 @@ class Result:
     valve_nulled: bool
     samples: int
     note: str = ""
+    above_1deg_share: float = math.nan     # % of the samples from 1 s after the input returned at 1 deg or more
 
 
 class Campaign:
@@ -85,6 +91,7 @@ class Campaign:
         self.executor.add_node(self.node)
         self.truth: list[bytes] = []
         self.reference: list[bytes] = []
+        self.restarts: list[int] = []      # wall times (ns) of controller kills: a new process answers after them
         self.node.create_subscription(Float64MultiArray, names.GROUND_TRUTH, self.truth.append, READER_QOS, raw=True)
         self.node.create_subscription(JointState, names.REFERENCE, self.reference.append, READER_QOS, raw=True)
 
@@ -214,12 +221,25 @@ def stop_for(role: str, seconds: float) -> Callable[[Campaign, Graph], int]:
     return fault
 
 
+def stamp_of(data: bytes) -> int:
+    """The header stamp (ns) of a serialized JointState (CDR: 4-byte encapsulation, then the stamp)."""
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 def controller_kill(camp: Campaign, graph: Graph) -> int:
     graph.procs["controller"].kill()
     graph.procs["controller"].wait(10)
+    killed = time.time_ns()
+    camp.restarts.append(killed)
     graph.start("controller")
-    n = len(camp.reference)                # the input returns with the new controller's first answer
-    camp.spin_until(lambda: len(camp.reference) > n, 30.0)
+    seen = [len(camp.reference)]
+
+    def answered() -> bool:                # the input returns with the new controller's first answer
+        new = camp.reference[seen[0]:]
+        seen[0] += len(new)
+        return any(stamp_of(d) > killed for d in new)
+    camp.spin_until(answered, 30.0)
     return time.time_ns()
 
 
@@ -245,30 +265,53 @@ def reference_at(trajectory, stamp_ns: int, origin_ns: int) -> float:
     return trajectory.sample(round((stamp_ns - origin_ns) / PERIOD_NS) * PERIOD_NS * 1e-9).angle
 
 
-def tracking_errors(truth: list[bytes], reference: list[bytes]
+def time_origin(trajectory, published: list[tuple[int, float, float]]) -> int | None:
+    """The controller's time origin (ns) from its published (stamp, angle, velocity): the origin,
+    within one period of the default sine before a sample, at which theta_d gives that sample
+    (tried from the last sample back: a sample in a rejoin blend fits none)."""
+    period = round(1.0 / ReferenceParameters().frequency_hz / (PERIOD_NS * 1e-9))
+    for stamp, angle, velocity in published[::-max(1, len(published) // 20)]:
+        for j in range(period):
+            r = trajectory.sample(j * PERIOD_NS * 1e-9)
+            if abs(r.angle - angle) < 1e-9 and abs(r.velocity - velocity) < 1e-7:
+                return stamp - j * PERIOD_NS
+    return None
+
+
+def tracking_errors(truth: list[bytes], reference: list[bytes], restarts: list[int] = ()
                     ) -> tuple[list[int], list[float], list[float], list[float]]:
     """Stamps, |angle - reference| (deg), |angle| (deg) and applied command per ground-truth sample.
 
-    The reference is the controller's at the same stamp; where it published none (it was down,
-    or dropped the estimate), the trajectory from the controller's last time origin (inferred from
-    its published references: a reference that does not fit the origin starts a new one)."""
+    The reference is the controller's at the same stamp (what it commanded: theta_d, or its blend
+    from where the joint was after a start or a fault); where it published none, interpolated
+    between its references before and after if they are at most ``BRIDGE_NS`` apart (an estimate
+    the loaded filter skipped), else (it was down) theta_d on the time origin of the controller
+    process that ran then (``restarts``: the wall times of controller kills; a new process's
+    stamps come after them)."""
     trajectory = trajectory_from_params(ReferenceParameters())
     by_stamp: dict[int, float] = {}
-    origins: list[int] = []                # time origins in stamp order
+    bounds = sorted(restarts)
+    segments: list[list[tuple[int, float, float]]] = [[] for _ in range(len(bounds) + 1)]
     for data in reference:
         msg = deserialize_message(data, JointState)
         stamp = names.stamp_to_ns(msg.header.stamp)
         by_stamp[stamp] = msg.position[0]
-        fits = origins and abs(reference_at(trajectory, stamp, origins[-1]) - msg.position[0]) < 1e-6
-        if not fits and stamp < Y2038_NS:
-            origins.append(stamp)
+        segments[bisect.bisect_right(bounds, stamp)].append((stamp, msg.position[0], msg.velocity[0]))
+    origins = [time_origin(trajectory, seg) for seg in segments]
+    published = sorted(by_stamp)
     stamps, errors, angles, commands = [], [], [], []
     for data in truth:
         row = names.decode_labelled(deserialize_message(data, Float64MultiArray))
         stamp = int(row["stamp_sec"]) * 1_000_000_000 + int(row["stamp_nanosec"])
         ref = by_stamp.get(stamp)
+        if ref is None:                    # between two published ones close by: interpolated
+            i = bisect.bisect_left(published, stamp)
+            if 0 < i < len(published) and published[i] - published[i - 1] <= BRIDGE_NS:
+                a, b = published[i - 1], published[i]
+                ref = by_stamp[a] + (by_stamp[b] - by_stamp[a]) * (stamp - a) / (b - a)
         if ref is None:
-            origin = max((o for o in origins if o <= stamp), default=origins[0] if origins else stamp)
+            origin = origins[bisect.bisect_right(bounds, stamp)]
+            origin = origin if origin is not None else next((o for o in origins if o is not None), stamp)
             ref = reference_at(trajectory, stamp, origin)
         stamps.append(stamp)
         errors.append(abs(row["angle"] - ref) / DEG)
@@ -308,15 +351,17 @@ def run_repetition(fault: str, repetition: int, args, context: Context, logs: Pa
     finally:
         graph.close()
         camp.close()
-    stamps, errors, angles, commands = tracking_errors(camp.truth, camp.reference)
+    stamps, errors, angles, commands = tracking_errors(camp.truth, camp.reference, camp.restarts)
     steady = max((e for s, e in zip(stamps, errors) if baseline_from <= s < fault_start), default=math.nan)
     during = [(s, e, u) for s, e, u in zip(stamps, errors, commands) if s >= fault_start]
     peak = max((a for s, a in zip(stamps, angles) if s >= fault_start), default=math.nan)
     nulled_until = input_back + int(1e9 * args.null_window)
+    settled = [e for s, e in zip(stamps, errors) if s >= input_back + 1_000_000_000]
+    share = 100.0 * sum(e >= ONE_DEG for e in settled) / len(settled) if settled else math.nan
     return Result(fault, repetition, steady, max((e for _, e, _ in during), default=math.nan), peak,
                   last_above(stamps, errors, input_back, ONE_DEG),
                   last_above(stamps, errors, input_back, STEADY_MARGIN * steady),
-                  any(u == 0.0 for s, _, u in during if s <= nulled_until), len(stamps), note)
+                  any(u == 0.0 for s, _, u in during if s <= nulled_until), len(stamps), note, share)
 
 
 def load_average() -> str:
@@ -329,7 +374,7 @@ def fmt(value: float | None, digits: int = 2) -> str:
 
 def table(results: list[Result], after: float) -> str:
     head = (f"{'fault':16} {'rep':>4} {'steady max|e| deg':>17} {'worst |e| deg':>13} {'peak |angle| deg':>16} "
-            f"{'<1 deg after s':>14} {'to steady s':>11} {'valve nulled':>12}")
+            f"{'<1 deg after s':>14} {'to steady s':>11} {'valve nulled':>12} {'>=1 deg from 1 s %':>18}")
     lines = [head, "-" * len(head)]
     for fault in dict.fromkeys(r.fault for r in results):
         rows = [r for r in results if r.fault == fault]
@@ -337,7 +382,8 @@ def table(results: list[Result], after: float) -> str:
             lines.append(f"{fault:16} {r.repetition:>4} {fmt(r.steady_max_deg):>17} {fmt(r.worst_deg):>13} "
                          f"{fmt(r.peak_angle_deg):>16} "
                          f"{fmt(r.under_1deg_s):>14} {fmt(r.back_to_steady_s):>11} "
-                         f"{'yes' if r.valve_nulled else 'no':>12}" + (f"  ({r.note})" if r.note else ""))
+                         f"{'yes' if r.valve_nulled else 'no':>12} {fmt(r.above_1deg_share, 1):>18}"
+                         + (f"  ({r.note})" if r.note else ""))
 
         def worst(values: list[float | None]) -> float | None:
             return None if any(v is None for v in values) else max(values)
@@ -345,7 +391,8 @@ def table(results: list[Result], after: float) -> str:
                      f"{fmt(max(r.worst_deg for r in rows)):>13} {fmt(max(r.peak_angle_deg for r in rows)):>16} "
                      f"{fmt(worst([r.under_1deg_s for r in rows])):>14} "
                      f"{fmt(worst([r.back_to_steady_s for r in rows])):>11} "
-                     f"{f'{sum(r.valve_nulled for r in rows)}/{len(rows)}':>12}")
+                     f"{f'{sum(r.valve_nulled for r in rows)}/{len(rows)}':>12} "
+                     f"{fmt(max(r.above_1deg_share for r in rows), 1):>18}")
     stops = PlantParameters()
     lines.append(f"('never': still above the level at the end of the {after:g} s window after the input returned; "
                  f"end stops at {stops.end_stop_min / DEG:.0f} and {stops.end_stop_max / DEG:.0f} deg)")

@@ -176,3 +176,62 @@ def trajectory_from_params(p: ReferenceParameters) -> Trajectory:
         return SumOfSines([a * DEG for a in p.sines_amplitudes_deg], list(p.sines_frequencies_hz),
                           list(p.sines_phases), off)
     raise ValueError(f"unknown trajectory kind {p.kind!r}")
+
+
+#: Peak of d/dtau of the 7th-order smooth step s(tau) above (at tau = 1/2): 35/16.
+SMOOTH_STEP_PEAK_SLOPE = 35.0 / 16.0
+
+
+class JoinedReference:
+    """theta_d as a controller tracks it: joined where the joint is (after a start or a fault).
+
+    :meth:`join` with the estimated angle x1 at time t0 more than ``threshold`` (rad) off the
+    reference (theta_d(t0), or the blend in progress) starts a blend r = theta_d + e, the offset e
+    a :class:`SmoothStep` from x1 - theta_d(t0) to 0 over T from t0: r steps only to where the
+    joint is, stays between the joint's angle and theta_d (the offset falls monotonically) and
+    reaches theta_d C3-smoothly.  T = max(``duration``, 35/16 |x1 - theta_d| / ``velocity``), so
+    the offset fades at most at ``velocity``.  Otherwise (and with ``duration`` 0) :meth:`sample`
+    is theta_d.  x2 and x3 are not matched: their terms grow with T and T^2 and move the blend
+    beyond the joint (measured in the real-time graph: up to 180 deg with x3; 0.21 x2 T with x2).
+    """
+
+    def __init__(self, trajectory: Trajectory, duration: float, velocity: float, threshold: float):
+        self.trajectory = trajectory
+        self.duration, self.velocity, self.threshold = float(duration), float(velocity), float(threshold)
+        self._offset: SmoothStep | None = None      # while blending, until _end
+        self._end = 0.0
+        self.joins = 0
+
+    @classmethod
+    def from_params(cls, p: ReferenceParameters) -> "JoinedReference":
+        """The trajectory ``p`` names, with its ``rejoin_*`` parameters."""
+        return cls(trajectory_from_params(p), p.rejoin_time, p.rejoin_velocity, p.rejoin_threshold_deg * DEG)
+
+    @property
+    def blending(self) -> bool:
+        return self._offset is not None
+
+    def join(self, t0: float, angle: float) -> bool:
+        """Join the joint's estimated angle at ``t0``; whether a blend started.
+
+        Within ``threshold`` of what is commanded (theta_d, or a blend in progress) that goes on:
+        the reference steps only to where the joint is."""
+        if self.duration <= 0.0 or abs(angle - self.sample(t0).angle) <= self.threshold:
+            return False
+        d0 = angle - self.trajectory.sample(t0).angle
+        T = max(self.duration, SMOOTH_STEP_PEAK_SLOPE * abs(d0) / self.velocity)
+        self._offset = SmoothStep(d0, 0.0, t0, T)
+        self._end = t0 + T
+        self.joins += 1
+        return True
+
+    def sample(self, t: float) -> ReferenceSample:
+        ref = self.trajectory.sample(t)
+        if self._offset is None:
+            return ref
+        if t >= self._end:
+            self._offset = None
+            return ref
+        e = self._offset.sample(t)
+        return ReferenceSample(ref.angle + e.angle, ref.velocity + e.velocity, ref.acceleration + e.acceleration,
+                               ref.jerk + e.jerk)

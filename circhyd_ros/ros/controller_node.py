@@ -2,13 +2,15 @@
 
 A managed (lifecycle) node, as ros2_control's controllers are: ``configure`` reads the
 parameters, builds the law and creates its topics; inactive, it answers every accepted estimate
-with 0 V (disarmed); ``activate`` arms it (the reference restarts, the resume ramp re-engages);
-``deactivate`` is the disarm (0 V at once); ``autostart`` (default) does configure + activate
-at start-up.  Each accepted estimate (x1, x2, x3: shape, finiteness, plausibility, stamp checks)
-gives one :func:`~circhyd_ros.core.control.step.control_step`; an estimate watchdog nulls the
-valve when estimates stop, after a fault the law re-engages over ``resume_ramp_time`` from its
-last healthy checkpoint (:mod:`~circhyd_ros.core.control.recovery`).  ``law`` switches the law
-live; ``controller/reset`` resets it.  Lifecycle: docs/protocol.md; rules and counters: docs/faults.md.
+with 0 V (disarmed); ``activate`` arms it; ``deactivate`` is the disarm (0 V at once);
+``autostart`` (default) does configure + activate at start-up.  Each accepted estimate (x1, x2,
+x3: shape, finiteness, plausibility, stamp checks) gives one
+:func:`~circhyd_ros.core.control.step.control_step` on the reference, joined where the joint is
+at the first estimate and after a fault (:class:`~circhyd_ros.core.reference.JoinedReference`).
+An estimate watchdog nulls the valve when estimates stop; after a fault the law re-engages over
+``resume_ramp_time`` from its last healthy checkpoint (:mod:`~circhyd_ros.core.control.recovery`).
+``law`` switches the law live; ``controller/reset`` resets it.  Lifecycle: docs/protocol.md;
+rules and counters: docs/faults.md.
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ from ..core.control.registry import make_controller
 from ..core.control.step import control_step
 from ..core.differentiators import StateEstimate
 from ..core.params import ParameterError, ReferenceParameters, TimingParameters, ValveLimitParameters
-from ..core.reference import trajectory_from_params
+from ..core.reference import JoinedReference
 from . import cdr
 from . import interfaces as names
 from .health import (ERROR, WARN, LastExchange, LogsFinalCounters, NodeHealth, StampSequence, Watchdog,
@@ -137,7 +139,7 @@ class ControllerNode(LogsFinalCounters, LifecycleNode):
         self._local: ControllerNodeParameters = value(ControllerNodeParameters)
         self._valve_limit = value(ValveLimitParameters).valve_limit
         self._period_ns = names.period_ns(self._timing.sample_period)
-        self._trajectory = trajectory_from_params(value(ReferenceParameters))
+        self._reference = JoinedReference.from_params(value(ReferenceParameters))     # joined where the joint is
         self.law = self._local.law
         self.controller = self._make(self.law)
         self.recovery = FaultRecovery(self.controller)     # the law's healthy checkpoint, restored after a fault
@@ -216,7 +218,8 @@ class ControllerNode(LogsFinalCounters, LifecycleNode):
                 "last_command_v": self._last_command,
                 "valve_limit_v": self._valve_limit, "time_base": "sim" if self._sim_time else "steady",
                 "max_missed_samples": self._local.max_missed_samples,
-                "recovering": self.recovery.recovering, "checkpoint_restores": self.recovery.restores}
+                "recovering": self.recovery.recovering, "checkpoint_restores": self.recovery.restores,
+                "rejoining": self._reference.blending, "rejoins": self._reference.joins}
 
     def _stuck_conditions(self) -> list[tuple[int, str]]:
         """A loop that runs but does not control: ERROR on /diagnostics (never OK); disarmed: WARN."""
@@ -266,7 +269,7 @@ class ControllerNode(LogsFinalCounters, LifecycleNode):
         self._last_exchange.clear()           # a re-send now gets the new parameters' answer
         for cls, group in changes.items():
             if cls is ReferenceParameters:
-                self._trajectory = trajectory_from_params(group)
+                self._reference = JoinedReference.from_params(group)
             elif cls is TimingParameters:
                 self._timing = group
             elif cls is ControllerNodeParameters:
@@ -342,7 +345,8 @@ class ControllerNode(LogsFinalCounters, LifecycleNode):
             self._last_exchange.remember(data, self._publish_command(0.0))
             health.event("disarmed_commands")
             return
-        if self._origin_ns is None:               # the first estimate since activation (or a restart)
+        armed_now = self._origin_ns is None       # the first estimate since activation (or a restart)
+        if armed_now:
             self._origin_ns = stamp_ns
             if self._ramp_at_first:
                 self._ramp_from_ns, self._ramp_at_first = stamp_ns, False
@@ -357,8 +361,10 @@ class ControllerNode(LogsFinalCounters, LifecycleNode):
             self._ramp_from_ns = stamp_ns
         if missed:
             health.event("samples_missed", missed)
-        k = round((stamp_ns - self._origin_ns) / self._period_ns)
-        ref = self._trajectory.sample(k * self._timing.sample_period)
+        t = round((stamp_ns - self._origin_ns) / self._period_ns) * self._timing.sample_period
+        if armed_now or verdict == "jump" or resumed:     # join the joint where it is
+            self._reference.join(t, x1)
+        ref = self._reference.sample(t)
         scale = self._ramp_scale(stamp_ns) if self._ramp_from_ns is not None else 1.0
         sample = control_step(self.controller, StateEstimate(x1, x2, x3), ref, scale)
         if sample.law_non_finite:
