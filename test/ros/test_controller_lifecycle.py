@@ -30,7 +30,7 @@ from circhyd_ros.core.control.registry import make_controller
 from circhyd_ros.core.control.step import control_step
 from circhyd_ros.core.differentiators import StateEstimate
 from circhyd_ros.core.params import ReferenceParameters, TimingParameters, ValveLimitParameters
-from circhyd_ros.core.reference import trajectory_from_params
+from circhyd_ros.core.reference import JoinedReference
 from circhyd_ros.ros import interfaces as names
 from circhyd_ros.ros.controller_node import ControllerNode
 from circhyd_ros.ros.health import status_name
@@ -97,11 +97,14 @@ class CoreLaw:
     def __init__(self):
         group = NODE_PARAMETER_GROUPS["controller"][LAW]()
         self.law = make_controller(LAW, group, T, ValveLimitParameters().valve_limit)
-        self.trajectory = trajectory_from_params(ReferenceParameters())
+        self.reference = JoinedReference.from_params(ReferenceParameters())
 
     def command(self, x: tuple[float, float, float], k: int, scale: float = 1.0) -> float:
-        """The command for estimate ``x`` at sample ``k`` since activation."""
-        return control_step(self.law, StateEstimate(*x), self.trajectory.sample(k * T), scale).command
+        """The command for estimate ``x`` at sample ``k`` since activation (at k = 0 the reference
+        joins the joint where it is, as the node's does at each activation)."""
+        if k == 0:
+            self.reference.join(0.0, x[0])
+        return control_step(self.law, StateEstimate(*x), self.reference.sample(k * T), scale).command
 
 
 def _controller(ros, **overrides) -> ControllerNode:
