@@ -23,6 +23,9 @@ RESET_SERVICE = "controller/reset"
 
 #: The 1 kHz topics of the loop.
 LOOP_TOPICS = (MEASURED_JOINT_STATES, JOINT_STATES, VALVE_COMMAND, REFERENCE, CONTROLLER_DIAGNOSTICS, GROUND_TRUTH)
+#: The loop topics that flow while the controller is inactive (0 V on valve_command); reference and
+#: controller/diagnostics start at its activation.
+DISARMED_TOPICS = (MEASURED_JOINT_STATES, JOINT_STATES, VALVE_COMMAND, GROUND_TRUTH)
 
 #: Elements of ``plant/ground_truth``: the stamp of the sample, the true state at it (rad, rad/s,
 #: rad/s^2, Pa, Pa, N*m, m, V) and the A/D reading published on measured_joint_states (rad).

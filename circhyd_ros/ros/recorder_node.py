@@ -11,7 +11,8 @@ log_time is the receive time on the system clock, or on the node's ROS clock (``
 or on ``/clock`` (``clock="sim"``: ``ros2 bag record --use-sim-time``, lock-step runs);
 publish_time is the middleware's source timestamp, as Jazzy's recorder stores it.
 ``metadata.yaml`` is written beside the file, so that its directory is a rosbag2 bag directory.
-The node :class:`RecorderNode` is the ``recorder`` executable.
+The node :class:`RecorderNode` is the ``recorder`` executable; with ``arm`` it activates the
+controller once the recording holds the loop (:class:`ArmWhenRecording`, docs/benchmarks.md).
 """
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -31,7 +34,7 @@ from ..bag import qos as qos_yaml
 from ..bag.schema import message_class
 from ..bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, DEFAULT_QUEUE_SIZE, BagWriteError,
                           RecordingSummary, ThreadedBagWriter)
-from ..topics import DIAGNOSTICS, LOOP_TOPICS
+from ..topics import DIAGNOSTICS, DISARMED_TOPICS, LOOP_TOPICS
 from .runtime import SPIN_SLICE, parameter_value, run_node, spin_for
 
 NODE_NAME = "recorder"
@@ -343,6 +346,79 @@ def bag_file(path: str | Path) -> Path:
     return path if path.suffix == ".mcap" else path / f"{path.name}_0.mcap"
 
 
+class ArmWhenRecording:
+    """Configure the lifecycle node ``target`` at once and activate it once every topic of
+    ``topics`` is subscribed and matched and a message was recorded on each of them that the loop
+    publishes while the controller is inactive (:data:`~circhyd_ros.topics.DISARMED_TOPICS`), so
+    that the recording holds the control from its first sample (``launch/hip.launch.py
+    record:=true``).  Needed because a DDS participant can discover another one a whole
+    announcement period (Fast DDS: 3 s) late, see docs/benchmarks.md, "Recorder start"."""
+
+    #: Seconds between checks of the gate.
+    PERIOD = 0.05
+    #: Seconds after which a still-closed gate is reported (once; the wait goes on).
+    WARN_AFTER = 10.0
+
+    def __init__(self, node: Node, recorder: Recorder, target: str, topics: Sequence[str]):
+        self.node, self.recorder, self.target = node, recorder, target
+        self.topics = [node.resolve_topic_name(t) for t in topics]
+        disarmed = {node.resolve_topic_name(t) for t in DISARMED_TOPICS}
+        self.flowing = [t for t in self.topics if t in disarmed]
+        self.client = node.create_client(ChangeState, f"{target}/change_state")
+        self.state = "configure"          # -> "wait" -> "activate" -> "done" (or "failed")
+        self._pending = None
+        self._since = time.monotonic()
+        self._warned = False
+        self._timer = node.create_timer(self.PERIOD, self._check)
+
+    def missing(self) -> list[str]:
+        """The topics the gate still waits for."""
+        subs, counts = self.recorder.subscriptions, self.recorder.counts
+        return [t for t in self.topics if t not in subs or subs[t].get_publisher_count() == 0
+                or (t in self.flowing and counts.get(t, 0) == 0)]
+
+    def _check(self) -> None:
+        if self._pending is not None or self.state in ("done", "failed"):
+            return
+        if self.state == "configure":
+            missing = [] if self.client.service_is_ready() else [self.client.srv_name]
+            if not missing:
+                self._request("configure")
+        else:
+            missing = self.missing()
+            if not missing:
+                self._request("activate")
+        if missing and not self._warned and time.monotonic() - self._since > self.WARN_AFTER:
+            self._warned = True
+            self.node.get_logger().warning(f"arm: {self.target} not activated after {self.WARN_AFTER:g} s, "
+                                           f"still waiting for {', '.join(missing)}")
+
+    def _request(self, transition: str) -> None:
+        self._pending = self.client.call_async(ChangeState.Request(transition=Transition(label=transition)))
+        self._pending.add_done_callback(lambda future: self._answered(transition, future))
+
+    def _answered(self, transition: str, future) -> None:
+        self._pending = None
+        result = future.result()
+        logger = self.node.get_logger()
+        if result is None or not result.success:
+            self.state = "failed"
+            logger.error(f"arm: {transition} of {self.target} refused (is it already configured, or autostart?)")
+        elif transition == "configure":
+            self.state = "wait"
+            logger.info(f"arm: {self.target} configured (disarmed: 0 V); activating it once the recording holds "
+                        f"{', '.join(self.topics)}")
+        else:
+            self.state = "done"
+            self.node.destroy_timer(self._timer)
+            logger.info(f"arm: {self.target} activated, every loop topic recording")
+
+    def destroy(self) -> None:
+        """Destroy the timer and the client."""
+        self.node.destroy_timer(self._timer)
+        self.node.destroy_client(self.client)
+
+
 class RecorderNode(Node):
     """The ``recorder`` executable's node: parameters -> :class:`Recorder` (started at once).
 
@@ -351,7 +427,9 @@ class RecorderNode(Node):
     default ``recording_<date>-<time>``).  Parameters: ``path``, ``topics`` (default: every
     topic), ``namespace``, ``exclude``, ``compression`` (none/zstd/lz4), ``flush_interval``,
     ``chunk_size``, ``queue_size``, ``qos_depth``, ``clock`` (system/ros/sim), ``include_hidden``,
-    ``overwrite``, ``metadata_yaml`` (default true) and ``executor``.  SIGINT and SIGTERM close
+    ``overwrite``, ``metadata_yaml`` (default true), ``executor``, ``arm`` (a lifecycle node,
+    e.g. ``controller``, to configure at once and activate once the recording holds
+    ``arm_topics``, default the loop's: :class:`ArmWhenRecording`).  SIGINT and SIGTERM close
     the file properly (summary, final ``rosbag2`` record, ``metadata.yaml``); an unwritable path
     or a full disk is reported in one line and exits with status 1.
     """
@@ -377,6 +455,8 @@ class RecorderNode(Node):
         declare("overwrite", False)
         declare("metadata_yaml", True)
         declare("executor", "events")
+        declare("arm", "")
+        declare("arm_topics", list(LOOP_TOPICS))
         get = self._value
         path = bag_file(get("path") or datetime.now().strftime("recording_%Y_%m_%d-%H_%M_%S"))
         topics = get("topics")
@@ -390,6 +470,7 @@ class RecorderNode(Node):
         self.recorder.start()
         what = ", ".join(self.recorder.explicit) if self.recorder.explicit else "all topics"
         self.get_logger().info(f"recording {what} to {self.recorder.path} ({get('compression')})")
+        self.arming = ArmWhenRecording(self, self.recorder, get("arm"), list(get("arm_topics"))) if get("arm") else None
 
 
 def _record(node: RecorderNode, executor) -> None:
