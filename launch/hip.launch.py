@@ -11,8 +11,10 @@ publishes /clock and the other nodes run on sim time, use_sim_time), record and 
 recorder takes every topic of the namespace, plus /clock and /diagnostics; on sim time in
 lock-step), autostart (the controller is a lifecycle node: true configures and activates it at
 start-up; false leaves it unconfigured, armed with ``ros2 lifecycle set``; Jazzy's launch_ros
-LifecycleNode has no autostart of its own, so the node's parameter does it). The launch's own
-lockstep, use_sim_time and autostart win over the parameter file's.
+LifecycleNode has no autostart of its own, so the node's parameter does it; with record:=true
+the recorder arms it instead, once it records every loop topic, so that the file holds the
+control from its first sample). The launch's own lockstep, use_sim_time and autostart win over
+the parameter file's.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
@@ -49,18 +51,24 @@ def generate_launch_description() -> LaunchDescription:
                               description='Configure and activate the (lifecycle) controller at start-up; '
                                           'false: it waits unconfigured for ros2 lifecycle set'),
     ]
+    # record:=true: the recorder arms the controller once the recording holds the loop.
+    armed_by_recorder = PythonExpression(["'", autostart, "' == 'true' and '", record, "' == 'true'"])
+    autostart_now = PythonExpression(["'", autostart, "' == 'true' and not ", armed_by_recorder])
     loop = [
         Node(package=PACKAGE, executable='plant_sim', name='plant_sim', namespace=namespace, output='screen',
              parameters=[params_file, {'lockstep': lockstep}]),
         Node(package=PACKAGE, executable='angle_filter', name='angle_filter', namespace=namespace, output='screen',
              parameters=[params_file, {'use_sim_time': lockstep}]),
         LifecycleNode(package=PACKAGE, executable='controller', name='controller', namespace=namespace,
-                      output='screen', parameters=[params_file, {'use_sim_time': lockstep, 'autostart': autostart}]),
+                      output='screen',
+                      parameters=[params_file, {'use_sim_time': lockstep, 'autostart': autostart_now}]),
     ]
     recorder = Node(
         package=PACKAGE, executable='recorder', name='recorder', namespace=namespace, output='screen',
         condition=IfCondition(record),
         parameters=[{'path': ParameterValue(record_path, value_type=str),
                      'namespace': ParameterValue(namespace, value_type=str), 'use_sim_time': lockstep,
+                     'arm': ParameterValue(PythonExpression(["'controller' if ", armed_by_recorder, " else ''"]),
+                                           value_type=str),
                      'clock': PythonExpression(["'ros' if '", lockstep, "' == 'true' else 'system'"])}])
     return LaunchDescription(arguments + loop + [recorder])

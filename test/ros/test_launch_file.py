@@ -75,7 +75,7 @@ def test_lockstep_puts_the_others_on_sim_time_and_the_recorder_on_the_ros_clock(
     assert nodes["plant_sim"].parameters["lockstep"] is True
     assert all(nodes[n].parameters["use_sim_time"] is True for n in ("angle_filter", "controller", "recorder"))
     assert nodes["recorder"].parameters == {"path": str(tmp_path / "left.mcap"), "namespace": "/left_hip",
-                                            "use_sim_time": True, "clock": "ros"}
+                                            "use_sim_time": True, "clock": "ros", "arm": "controller"}
     assert {n.namespace for n in nodes.values()} == {"/left_hip"}
     with pytest.raises(ValueError, match="lockstep"):
         started(description, lockstep="yes")
@@ -138,3 +138,11 @@ def test_the_controller_is_a_lifecycle_node_that_autostarts_unless_told(descript
         context.try_shutdown()
     with pytest.raises(ValueError, match="autostart"):
         started(description, autostart="yes")
+
+
+@pytest.mark.parametrize("autostart", ["true", "false"])
+def test_recorded_the_recorder_arms_the_controller_unless_autostart_is_off(description, autostart):
+    nodes = started(description, record="true", autostart=autostart)
+    assert nodes["controller"].parameters["autostart"] is False
+    assert nodes["recorder"].parameters["arm"] == ("controller" if autostart == "true" else "")
+    assert started(description, record="false")["controller"].parameters["autostart"] is True
