@@ -352,7 +352,13 @@ class ArmWhenRecording:
     publishes while the controller is inactive (:data:`~circhyd_ros.topics.DISARMED_TOPICS`), so
     that the recording holds the control from its first sample (``launch/hip.launch.py
     record:=true``).  Needed because a DDS participant can discover another one a whole
-    announcement period (Fast DDS: 3 s) late, see docs/benchmarks.md, "Recorder start"."""
+    announcement period (Fast DDS: 3 s) late, see docs/benchmarks.md, "Recorder start".
+
+    The recorder sees its readers matched, not whether the writers matched them (the controller
+    publishes ``reference`` only to matched readers).  Endpoint discovery is reliable and in
+    order, so a message on a probe reader created after all of them shows that each writer's
+    participant has taken in the recorder's readers: one probe per flowing topic, destroyed after
+    its first message, then ``activate``."""
 
     #: Seconds between checks of the gate.
     PERIOD = 0.05
@@ -366,6 +372,8 @@ class ArmWhenRecording:
         self.flowing = [t for t in self.topics if t in disarmed]
         self.client = node.create_client(ChangeState, f"{target}/change_state")
         self.state = "configure"          # -> "wait" -> "activate" -> "done" (or "failed")
+        self.probes: dict[str, object] = {}
+        self._probed: set[str] = set()
         self._pending = None
         self._since = time.monotonic()
         self._warned = False
@@ -386,12 +394,29 @@ class ArmWhenRecording:
                 self._request("configure")
         else:
             missing = self.missing()
+            if not missing and not self.probes:
+                self._probe()
             if not missing:
-                self._request("activate")
+                missing = [t for t in self.flowing if t not in self._probed]
+                if not missing:
+                    self._destroy_probes()
+                    self._request("activate")
         if missing and not self._warned and time.monotonic() - self._since > self.WARN_AFTER:
             self._warned = True
             self.node.get_logger().warning(f"arm: {self.target} not activated after {self.WARN_AFTER:g} s, "
                                            f"still waiting for {', '.join(missing)}")
+
+    def _probe(self) -> None:
+        for topic in self.flowing:
+            sub = self.recorder.subscriptions[topic]
+            self.probes[topic] = self.node.create_subscription(
+                message_class(self.recorder.types[topic]), topic, lambda _data, t=topic: self._probed.add(t),
+                sub.qos_profile, raw=True)
+
+    def _destroy_probes(self) -> None:
+        for sub in self.probes.values():
+            self.node.destroy_subscription(sub)
+        self.probes.clear()
 
     def _request(self, transition: str) -> None:
         self._pending = self.client.call_async(ChangeState.Request(transition=Transition(label=transition)))
@@ -414,8 +439,9 @@ class ArmWhenRecording:
             logger.info(f"arm: {self.target} activated, every loop topic recording")
 
     def destroy(self) -> None:
-        """Destroy the timer and the client."""
+        """Destroy the timer, the probes and the client."""
         self.node.destroy_timer(self._timer)
+        self._destroy_probes()
         self.node.destroy_client(self.client)
 
 
