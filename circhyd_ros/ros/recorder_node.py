@@ -438,12 +438,6 @@ class ArmWhenRecording:
             self.node.destroy_timer(self._timer)
             logger.info(f"arm: {self.target} activated, every loop topic recording")
 
-    def destroy(self) -> None:
-        """Destroy the timer, the probes and the client."""
-        self.node.destroy_timer(self._timer)
-        self._destroy_probes()
-        self.node.destroy_client(self.client)
-
 
 class RecorderNode(Node):
     """The ``recorder`` executable's node: parameters -> :class:`Recorder` (started at once).
