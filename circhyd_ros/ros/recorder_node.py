@@ -35,6 +35,7 @@ from ..bag.schema import message_class
 from ..bag.writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, DEFAULT_QUEUE_SIZE, BagWriteError,
                           RecordingSummary, ThreadedBagWriter)
 from ..topics import DIAGNOSTICS, DISARMED_TOPICS, LOOP_TOPICS
+from .health import steady_clock
 from .runtime import SPIN_SLICE, parameter_value, run_node, spin_for
 
 NODE_NAME = "recorder"
@@ -377,7 +378,7 @@ class ArmWhenRecording:
         self._pending = None
         self._since = time.monotonic()
         self._warned = False
-        self._timer = node.create_timer(self.PERIOD, self._check)
+        self._timer = node.create_timer(self.PERIOD, self._check, clock=steady_clock())   # not /clock
 
     def missing(self) -> list[str]:
         """The topics the gate still waits for."""
