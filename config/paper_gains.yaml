@@ -7,10 +7,15 @@
 # then feeds back more acceleration than the plant's own phi_3 x3 absorbs: with exact phi_1, phi_2
 # the characteristic polynomial's x3 coefficient phi_3 - phi_hat_3 + phi_1 c2 + k_s is negative.
 # The paper gives one k_s (3e-5) and a normalized fuzzy output in [0, 1]: k_fs = 3e-5 * output.
-# It gives no boundary layer sigma: the tuned default is kept.
+# It gives no boundary layer sigma: the tuned default is kept.  The adaptation is (19) as printed:
+# no integral term, dead zone, adaptation low-pass or e-modification (docs/robustness.md).
 /**/controller:
   ros__parameters:
     afsmc:
+      integral_gain: 0.0
+      adaptation_dead_zone: 0.0
+      adaptation_filter_hz: 0.0
+      e_modification: 0.0
       c1: 38000.0
       c2: 600.0
       gain_min: 0.0
@@ -29,6 +34,10 @@
       phi_3_min: 9.6e-4
       phi_3_max: 9.6e-2
     asmc:
+      integral_gain: 0.0
+      adaptation_dead_zone: 0.0
+      adaptation_filter_hz: 0.0
+      e_modification: 0.0
       c1: 38000.0
       c2: 600.0
       proportional_gain: 3.0e-5

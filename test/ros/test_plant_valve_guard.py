@@ -197,7 +197,10 @@ def test_rogue_writer_at_10_v_2_khz_beside_the_controller(ros, policy):
     assert plant.writers.writers == 2 and plant.health.events["writer_conflicts"] >= 1
     tens = sum(1 for _, u, _ in samples if u == 10.0)
     if policy == "report":
-        assert tens > 100                                         # obeyed: the joint is driven
+        # obeyed, none replaced by 0 V: each sample takes the latest command, the rogue's 10 V or the
+        # controller's answer fighting it (which one wins a sample is the race of the two writers)
+        assert plant.health.rejected["multiple_writers"] == 0 and tens >= 1
+        assert sum(1 for _, u, _ in samples if u == 0.0) < 10
         return
     # at most the samples before the evidence (more under load: extras after late samples)
     assert tens <= 10, f"{tens} samples at the rogue's 10 V"
