@@ -15,6 +15,11 @@ from .health import Watchdog, steady_ns
 #: Seconds a second matched valve_command writer must stay silent (no command beyond one per
 #: sample) before it is taken for a dead one still within its participant's lease.
 SILENT_WRITER_TIME = 0.5
+#: Seconds without any command after which every matched writer is taken for dead when another
+#: one matches: a live controller writes every sample, and at least every half estimate_timeout
+#: (capped at 0.05 s) when estimates stop, while a restarted process takes longer than this to
+#: start and match (rclpy's import alone takes about 0.3 s).
+DEAD_WRITER_TIME = 0.1
 #: Most late samples whose answers may still come (the writer's and the plant's reader queues,
 #: keep-last 10 each), and for how long (s): a command beyond one per sample within that time of
 #: a late sample is taken for its late answer, not for a second writer.
@@ -121,18 +126,20 @@ class WriterGuard:
     that sends nothing (a killed one stays matched until its participant's lease expires, 20 s
     with Fast DDS defaults) makes no conflict; nor do its successor's extra commands (the
     answer after its own estimate watchdog's 0 V comes second): a writer matched after no command
-    came for :data:`SILENT_WRITER_TIME` makes the ones matched before it ``stale`` (dead, within
+    came for :data:`DEAD_WRITER_TIME` makes the ones matched before it ``stale`` (dead, within
     their lease) until the count drops by as many.  A stale writer that comes back to life (a
     stopped process continued) is not told from its successor: rclpy's message info carries no
     publisher GID, and the EventsExecutor gives no message info at all.
     """
 
-    def __init__(self, silent_time: float = SILENT_WRITER_TIME, now_ns: Callable[[], int] = time.monotonic_ns):
+    def __init__(self, silent_time: float = SILENT_WRITER_TIME, now_ns: Callable[[], int] = time.monotonic_ns,
+                 dead_time: float = DEAD_WRITER_TIME):
         self.writers = 0
         self.stale = 0                     # matched writers taken for dead ones (see above)
         self.conflicts = 0                 # conflicts begun
         self._last_command_ns: int | None = None
         self._silent_ns = round(silent_time * 1e9)
+        self._dead_ns = round(dead_time * 1e9)
         self._now_ns = now_ns
         self._evidence_ns: int | None = None   # the last command beyond one per sample, in a conflict
         self._late_ns: deque[int] = deque(maxlen=MAX_LATE_CREDIT)   # late samples, answers may come
@@ -154,7 +161,7 @@ class WriterGuard:
         """The subscription's matched writers changed to ``count``."""
         now = self._now_ns() if now is None else now
         last = self._last_command_ns
-        if count > self.writers and last is not None and now - last > self._silent_ns:
+        if count > self.writers and last is not None and now - last > self._dead_ns:
             self.stale = self.writers          # all silent since before it: a successor of dead ones
         elif count < self.writers:
             self.stale = max(0, self.stale - (self.writers - count))

@@ -154,15 +154,17 @@ def test_a_writer_matched_after_silence_makes_the_earlier_ones_stale_until_they_
     guard.matched(1)
     guard.command()
     now[0] = 100_000_000
+    guard.command()
+    now[0] = 101_000_000
     guard.matched(2)                         # a second writer while the first writes: both count
     assert guard.active == 2 and guard.extra_command(1.0) and guard.check()
     guard.matched(1)
-    now[0] = 1_000_000_000                   # the writer killed at 0.1 s; its successor at 1 s
-    guard.matched(2)
+    now[0] = 400_000_000                     # the writer killed at 0.1 s; its successor matched at 0.4 s,
+    guard.matched(2)                         # sooner than the conflict's silent time: still a successor
     assert guard.stale == 1 and guard.active == 1
     guard.command()
     assert not guard.extra_command(1.0) and not guard.check()     # its own extra: no conflict
-    now[0] = 1_100_000_000
+    now[0] = 450_000_000
     guard.matched(3)                         # a third one beside a writing successor: a conflict again
     assert guard.stale == 1 and guard.active == 2 and guard.extra_command(1.0)
     guard.matched(2)
